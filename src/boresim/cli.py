@@ -1,0 +1,82 @@
+"""``boresim`` command line: a thin layer, one library call per subcommand.
+
+Argument parsing happens before any heavy import, so ``boresim --help`` answers at once;
+each subcommand module in ``boresim.commands`` imports its stage only when it runs.
+Exit codes: 0 success, 1 a stage failed (a calibration did not converge, ...), 2 bad input
+(a scene field, a missing file), with a one-line message and no traceback.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import logging
+import sys
+from collections.abc import Sequence
+
+# name -> (module in boresim.commands, one-line help)
+COMMANDS: dict[str, tuple[str, str]] = {
+    "scene": ("scene", "validate a scene, print it resolved (TOML or JSON)"),
+    "build": ("build", "build the CAD parts: STEP, PLY meshes and features.json"),
+    "render": ("render", "render a dataset (images + truth) from a scene"),
+    "calibrate": ("calibrate", "calibrate camera, laser or projector from a dataset"),
+    "measure": ("measure", "measure grooves and wear from stripe images"),
+    "reconstruct": ("reconstruct", "reconstruct a point cloud from fringe images"),
+    "demo": ("demo", "the end-to-end seed 1 pipeline with a report against ground truth"),
+}
+
+
+class UsageError(Exception):
+    """Bad input from the user: reported in one line, exit code 2."""
+
+
+class StageFailure(Exception):
+    """A stage ran and failed for a stated reason: one line, exit code 1."""
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="boresim",
+        description="Synthetic bore-inspection simulator and calibration testbed.",
+    )
+    p.add_argument("-v", "--verbose", action="count", default=0, help="more log output")
+    sub = p.add_subparsers(dest="command", metavar="COMMAND")
+    for name, (module, help_) in COMMANDS.items():
+        sp = sub.add_parser(name, help=help_, description=help_)
+        mod = importlib.import_module(f"boresim.commands.{module}")
+        mod.add_arguments(sp)
+        sp.set_defaults(_module=module)
+    return p
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = _parser()
+    args = parser.parse_args(argv)
+    if not getattr(args, "command", None):
+        parser.print_help()
+        return 2
+    logging.basicConfig(
+        level=logging.WARNING - 10 * min(args.verbose, 2),
+        format="%(levelname)s %(name)s: %(message)s",
+    )
+    from boresim.scene import SceneError
+
+    mod = importlib.import_module(f"boresim.commands.{args._module}")
+    try:
+        return int(mod.run(args) or 0)
+    except SceneError as err:
+        print(f"boresim {args.command}: invalid scene\n{err}", file=sys.stderr)
+        return 2
+    except UsageError as err:
+        print(f"boresim {args.command}: {err}", file=sys.stderr)
+        return 2
+    except StageFailure as err:
+        print(f"boresim {args.command}: failed: {err}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"boresim {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

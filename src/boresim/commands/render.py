@@ -1,0 +1,15 @@
+"""`boresim render` (not implemented yet)."""
+
+from __future__ import annotations
+
+import argparse
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("args", nargs="*")
+
+
+def run(args: argparse.Namespace) -> int:
+    from boresim.cli import UsageError
+
+    raise UsageError("'render' is not implemented yet")

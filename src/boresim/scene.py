@@ -1,0 +1,881 @@
+"""The scene: one typed, validated description of everything a rig has.
+
+A scene flows through every stage (``build``, ``render``, ``calibrate_*``). It is written as
+TOML by people (presets in ``scenes/``) and stored as JSON inside datasets. Unknown keys are
+rejected, and every bad value is reported with its field path, the value and the reason
+(:class:`SceneError`).
+
+Units: mm, degrees only where the name says ``_deg``, pixels where it says ``_px``.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+import tomllib
+from collections.abc import Iterable, Sequence
+from pathlib import Path
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    Field,
+    ValidationError,
+    field_validator,
+    model_validator,
+)
+from pydantic_core import PydanticCustomError
+
+from boresim.camera import CameraModel
+from boresim.transforms import Array, euler_xyz_deg, make_T
+
+SCHEMA_VERSION = 1
+
+PosFloat = Annotated[float, Field(gt=0)]
+NonNegFloat = Annotated[float, Field(ge=0)]
+Vec2 = tuple[float, float]
+Vec3 = tuple[float, float, float]
+
+
+class SceneError(ValueError):
+    """A scene failed to load or validate.
+
+    ``problems`` holds one ``(path, value, reason)`` per bad field, e.g.
+    ``("part.sections.2.depth_mm", 20.0, "groove deeper than the wall (15 mm)")``.
+    """
+
+    def __init__(self, problems: Sequence[tuple[str, Any, str]], source: str = "") -> None:
+        self.problems = list(problems)
+        self.source = source
+        where = f"{source}: " if source else ""
+        lines = [f"{where}{p} = {v!r}: {r}" if v is not _MISSING else f"{where}{p}: {r}"
+                 for p, v, r in self.problems]
+        super().__init__("\n".join(lines))
+
+
+_MISSING = object()
+
+
+def field_error(field: str, value: Any, reason: str) -> PydanticCustomError:
+    """An error for a model validator that names the sub-field that is wrong."""
+    return PydanticCustomError(
+        "scene_field", "{reason}", {"field": field, "value": value, "reason": reason}
+    )
+
+
+class Model(BaseModel):
+    """Base of all scene models: unknown keys are errors; assignment is re-validated."""
+
+    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+
+
+# --------------------------------------------------------------------------- poses
+
+
+class Pose(Model):
+    """A rigid pose: extrinsic x-y-z rotation (``Rz @ Ry @ Rx``) then translation."""
+
+    rotation_deg: Vec3 = (0.0, 0.0, 0.0)
+    translation_mm: Vec3 = (0.0, 0.0, 0.0)
+
+    def matrix(self) -> Array:
+        return make_T(euler_xyz_deg(self.rotation_deg), self.translation_mm)
+
+
+# --------------------------------------------------------------------------- parts
+
+Orientation = Literal["axial", "ring"]
+
+
+class SteppedGroove(Model):
+    """A staircase groove: step k (1-based) is ``k * step_depth_mm`` deep.
+
+    ``ring``: the steps follow each other along the axis, each a full ring of
+    ``step_width_mm`` axial width. ``axial``: the groove runs along the axis over
+    ``length_mm`` and the steps follow each other around the circumference, each
+    ``step_width_mm`` wide as an arc on the bore surface, starting at ``azimuth_deg``.
+    """
+
+    kind: Literal["stepped"] = "stepped"
+    orientation: Orientation = "axial"
+    start_mm: NonNegFloat
+    length_mm: PosFloat
+    n_steps: Annotated[int, Field(ge=1, le=50)] = 4
+    step_depth_mm: PosFloat = 1.0
+    step_width_mm: PosFloat = 4.0
+    azimuth_deg: float = 0.0
+
+    @property
+    def max_depth_mm(self) -> float:
+        return self.n_steps * self.step_depth_mm
+
+    @property
+    def footprint_mm(self) -> float:
+        """Extent along the run of the features: axial (ring) or arc length (axial)."""
+        return self.n_steps * self.step_width_mm
+
+    @model_validator(mode="after")
+    def _fits(self) -> SteppedGroove:
+        if self.orientation == "ring" and self.footprint_mm > self.length_mm + 1e-9:
+            raise field_error(
+                "length_mm", self.length_mm,
+                f"{self.n_steps} ring steps of {self.step_width_mm} mm need "
+                f"{self.footprint_mm} mm along the axis",
+            )
+        return self
+
+
+class GrooveArray(Model):
+    """``count`` identical grooves at equal ``pitch_mm`` (centre to centre).
+
+    ``ring``: ring grooves spaced along the axis, the first starting at ``start_mm``.
+    ``axial``: grooves running along the axis over ``length_mm``, spaced around the
+    circumference (pitch and width as arcs on the bore surface) from ``azimuth_deg``.
+    """
+
+    kind: Literal["array"] = "array"
+    orientation: Orientation = "ring"
+    start_mm: NonNegFloat
+    length_mm: PosFloat
+    count: Annotated[int, Field(ge=1, le=500)] = 5
+    width_mm: PosFloat = 3.0
+    depth_mm: PosFloat = 1.0
+    pitch_mm: PosFloat = 8.0
+    azimuth_deg: float = 0.0
+
+    @property
+    def max_depth_mm(self) -> float:
+        return self.depth_mm
+
+    @property
+    def footprint_mm(self) -> float:
+        return (self.count - 1) * self.pitch_mm + self.width_mm
+
+    @model_validator(mode="after")
+    def _fits(self) -> GrooveArray:
+        if self.pitch_mm <= self.width_mm and self.count > 1:
+            raise field_error(
+                "pitch_mm", self.pitch_mm,
+                f"pitch must exceed the groove width ({self.width_mm} mm) or grooves merge",
+            )
+        if self.orientation == "ring" and self.footprint_mm > self.length_mm + 1e-9:
+            raise field_error(
+                "length_mm", self.length_mm,
+                f"{self.count} ring grooves at {self.pitch_mm} mm pitch need "
+                f"{self.footprint_mm} mm along the axis",
+            )
+        return self
+
+
+Section = Annotated[SteppedGroove | GrooveArray, Field(discriminator="kind")]
+
+
+def _default_sections() -> list[Section]:
+    return [
+        SteppedGroove(start_mm=20.0, length_mm=50.0, n_steps=4, orientation="axial"),
+        SteppedGroove(start_mm=90.0, length_mm=50.0, n_steps=5, orientation="axial"),
+        GrooveArray(start_mm=160.0, length_mm=50.0, count=5, depth_mm=1.0, pitch_mm=10.0),
+        GrooveArray(start_mm=230.0, length_mm=50.0, count=5, depth_mm=2.0, pitch_mm=10.0),
+    ]
+
+
+class CalibrationCylinder(Model):
+    """Seed 1 §3.1: a thick-walled cylinder with groove sections cut into its bore.
+
+    Default bore diameter 100 mm (seed 1 gives none; see docs/geometry.md). The bore frame
+    has z along the axis from the start face, azimuth measured from +x towards +y.
+    """
+
+    kind: Literal["calibration_cylinder"] = "calibration_cylinder"
+    bore_diameter_mm: PosFloat = 100.0
+    outer_diameter_mm: PosFloat = 130.0
+    length_mm: PosFloat = 300.0
+    sections: list[Section] = Field(default_factory=_default_sections)
+
+    @property
+    def bore_radius_mm(self) -> float:
+        return self.bore_diameter_mm / 2.0
+
+    @property
+    def wall_mm(self) -> float:
+        return (self.outer_diameter_mm - self.bore_diameter_mm) / 2.0
+
+    @model_validator(mode="after")
+    def _consistent(self) -> CalibrationCylinder:
+        if self.outer_diameter_mm <= self.bore_diameter_mm:
+            raise field_error(
+                "outer_diameter_mm", self.outer_diameter_mm,
+                f"must exceed the bore diameter ({self.bore_diameter_mm} mm)",
+            )
+        circumference = math.pi * self.bore_diameter_mm
+        spans: list[tuple[float, float, int]] = []
+        for i, s in enumerate(self.sections):
+            depth_field = "depth_mm" if isinstance(s, GrooveArray) else "n_steps"
+            depth_value = s.depth_mm if isinstance(s, GrooveArray) else s.n_steps
+            if s.max_depth_mm >= self.wall_mm:
+                raise field_error(
+                    f"sections.{i}.{depth_field}", depth_value,
+                    f"groove {s.max_depth_mm} mm deep is not shallower than the wall "
+                    f"({self.wall_mm} mm)",
+                )
+            if s.start_mm + s.length_mm > self.length_mm + 1e-9:
+                raise field_error(
+                    f"sections.{i}.length_mm", s.length_mm,
+                    f"section ends at {s.start_mm + s.length_mm} mm, beyond the cylinder "
+                    f"({self.length_mm} mm)",
+                )
+            if s.orientation == "axial" and s.footprint_mm >= circumference:
+                raise field_error(
+                    f"sections.{i}.orientation", s.orientation,
+                    f"features span {s.footprint_mm:.1f} mm of arc, more than the "
+                    f"circumference ({circumference:.1f} mm)",
+                )
+            spans.append((s.start_mm, s.start_mm + s.length_mm, i))
+        spans.sort()
+        for (_, e0, i0), (s1, _, i1) in zip(spans, spans[1:], strict=False):
+            if s1 < e0 - 1e-9:
+                raise field_error(
+                    f"sections.{i1}.start_mm", self.sections[i1].start_mm,
+                    f"overlaps section {i0}, which ends at {e0} mm",
+                )
+        return self
+
+
+class WearProfile(Model):
+    """Bore diameter growth (erosion) along the axis, linear between the given points."""
+
+    z_mm: list[float] = Field(min_length=2)
+    diameter_growth_mm: list[NonNegFloat] = Field(min_length=2)
+
+    @model_validator(mode="after")
+    def _shape(self) -> WearProfile:
+        if len(self.z_mm) != len(self.diameter_growth_mm):
+            raise field_error(
+                "diameter_growth_mm", self.diameter_growth_mm,
+                f"needs one value per z_mm point ({len(self.z_mm)})",
+            )
+        if any(b <= a for a, b in zip(self.z_mm, self.z_mm[1:], strict=False)):
+            raise field_error("z_mm", self.z_mm, "must be strictly increasing")
+        return self
+
+    def growth_at(self, z_mm: Any) -> Any:
+        """Diameter growth (mm) at axial positions ``z_mm``; held constant past the ends."""
+        return np.interp(z_mm, self.z_mm, self.diameter_growth_mm)
+
+
+class Pit(Model):
+    kind: Literal["pit"] = "pit"
+    id: str
+    z_mm: float
+    azimuth_deg: float
+    diameter_mm: PosFloat
+    depth_mm: PosFloat
+
+
+class Scratch(Model):
+    """A straight shallow cut on the bore surface; ``angle_deg`` from the axis direction."""
+
+    kind: Literal["scratch"] = "scratch"
+    id: str
+    z_mm: float
+    azimuth_deg: float
+    length_mm: PosFloat
+    width_mm: PosFloat = 0.2
+    depth_mm: PosFloat = 0.05
+    angle_deg: float = 0.0
+
+
+class Crack(Model):
+    """A narrow deep slit (a thin scratch, ``width_mm`` ≪ ``depth_mm``)."""
+
+    kind: Literal["crack"] = "crack"
+    id: str
+    z_mm: float
+    azimuth_deg: float
+    length_mm: PosFloat
+    width_mm: PosFloat = 0.05
+    depth_mm: PosFloat = 0.3
+    angle_deg: float = 90.0
+
+
+Defect = Annotated[Pit | Scratch | Crack, Field(discriminator="kind")]
+
+
+class RifledBore(Model):
+    """A rifled bore: ``n_grooves`` helical grooves cut into a bore of diameter ``caliber_mm``.
+
+    ``caliber_mm`` is the land (bore) diameter; groove floors lie at
+    ``caliber_mm / 2 + groove_depth_mm``. Widths are arcs on the land surface. The twist is
+    given in calibres per turn (``twist_calibers``) or as the helix angle to the axis
+    (``twist_angle_deg``), not both.
+    """
+
+    kind: Literal["rifled_bore"] = "rifled_bore"
+    caliber_mm: PosFloat = 30.0
+    outer_diameter_mm: PosFloat = 60.0
+    length_mm: PosFloat = 150.0
+    n_grooves: Annotated[int, Field(ge=1, le=200)] = 16
+    groove_width_mm: PosFloat = 3.5
+    land_width_mm: PosFloat | None = None
+    groove_depth_mm: PosFloat = 0.5
+    twist_calibers: PosFloat | None = 28.0
+    twist_angle_deg: float | None = None
+    right_hand: bool = True
+    wear: WearProfile | None = None
+    defects: list[Defect] = Field(default_factory=list)
+
+    @property
+    def bore_radius_mm(self) -> float:
+        return self.caliber_mm / 2.0
+
+    @property
+    def pitch_arc_mm(self) -> float:
+        return math.pi * self.caliber_mm / self.n_grooves
+
+    @property
+    def land_width_resolved_mm(self) -> float:
+        return self.pitch_arc_mm - self.groove_width_mm
+
+    @property
+    def helix_angle_rad(self) -> float:
+        """Angle of the grooves to the axis: tan α = π·caliber / twist length."""
+        if self.twist_angle_deg is not None:
+            return math.radians(self.twist_angle_deg)
+        assert self.twist_calibers is not None
+        return math.atan(math.pi / self.twist_calibers)
+
+    @property
+    def twist_length_mm(self) -> float:
+        """Axial length of one full turn (inf for straight grooves)."""
+        a = self.helix_angle_rad
+        return math.inf if a == 0.0 else math.pi * self.caliber_mm / math.tan(a)
+
+    @model_validator(mode="after")
+    def _consistent(self) -> RifledBore:
+        wall = (self.outer_diameter_mm - self.caliber_mm) / 2.0
+        if wall <= 0:
+            raise field_error(
+                "outer_diameter_mm", self.outer_diameter_mm,
+                f"must exceed the caliber ({self.caliber_mm} mm)",
+            )
+        max_wear = max(self.wear.diameter_growth_mm) / 2.0 if self.wear else 0.0
+        if self.groove_depth_mm + max_wear >= wall:
+            raise field_error(
+                "groove_depth_mm", self.groove_depth_mm,
+                f"groove (plus wear) is not shallower than the wall ({wall} mm)",
+            )
+        if self.groove_width_mm >= self.pitch_arc_mm:
+            raise field_error(
+                "groove_width_mm", self.groove_width_mm,
+                f"{self.n_grooves} grooves of this width leave no land (pitch "
+                f"{self.pitch_arc_mm:.4f} mm of arc)",
+            )
+        if self.land_width_mm is not None and not math.isclose(
+            self.land_width_mm, self.land_width_resolved_mm, abs_tol=1e-3
+        ):
+            raise field_error(
+                "land_width_mm", self.land_width_mm,
+                f"lands and grooves must fill the circumference: expected "
+                f"{self.land_width_resolved_mm:.4f} mm",
+            )
+        if (self.twist_calibers is None) == (self.twist_angle_deg is None):
+            raise field_error(
+                "twist_calibers", self.twist_calibers,
+                "give exactly one of twist_calibers and twist_angle_deg",
+            )
+        if self.twist_angle_deg is not None and not 0.0 <= self.twist_angle_deg < 45.0:
+            raise field_error("twist_angle_deg", self.twist_angle_deg, "must be in [0°, 45°)")
+        ids = [d.id for d in self.defects]
+        for i, d in enumerate(self.defects):
+            if not 0.0 <= d.z_mm <= self.length_mm:
+                raise field_error(
+                    f"defects.{i}.z_mm", d.z_mm, f"outside the bore (0 to {self.length_mm} mm)"
+                )
+            if d.depth_mm >= wall - self.groove_depth_mm:
+                raise field_error(f"defects.{i}.depth_mm", d.depth_mm, "deeper than the wall")
+            if ids.count(d.id) > 1:
+                raise field_error(f"defects.{i}.id", d.id, "defect ids must be unique")
+        return self
+
+
+Part = Annotated[CalibrationCylinder | RifledBore, Field(discriminator="kind")]
+
+
+# --------------------------------------------------------------------------- probe
+
+
+class Mirror(Model):
+    """A flat elliptical mirror centred on the probe axis at ``z_mm`` from the camera centre.
+
+    ``angle_deg`` is the angle between the mirror plane and the axis (seed 1 Fig. 1: 45° for
+    the camera mirror, 22.5° for the laser mirror). The mirror faces +x of the probe frame.
+    ``tilt_error_deg`` = (about the probe y axis, about the probe x axis): a tilt δ of a
+    mirror deflects the reflected ray by 2δ.
+    """
+
+    z_mm: float
+    angle_deg: float
+    width_mm: PosFloat = 30.0
+    height_mm: PosFloat = 40.0
+    thickness_mm: PosFloat = 3.0
+    reflectance: Annotated[float, Field(gt=0, le=1)] = 0.95
+    tilt_error_deg: Vec2 = (0.0, 0.0)
+
+    @field_validator("angle_deg")
+    @classmethod
+    def _angle(cls, v: float) -> float:
+        if not 0.0 < v < 90.0:
+            raise ValueError("mirror angle to the axis must be in (0°, 90°)")
+        return v
+
+
+class Housing(Model):
+    """Optional probe tube: an opaque cylinder with a window around the mirrors."""
+
+    outer_diameter_mm: PosFloat = 40.0
+    wall_mm: PosFloat = 1.5
+    length_mm: PosFloat = 150.0
+    window_start_mm: NonNegFloat = 10.0
+    window_length_mm: PosFloat = 90.0
+
+
+class Probe(Model):
+    """Seed 1 Fig. 1: camera at the probe origin looking along +z, laser on the axis at
+    ``laser_z_mm`` looking along -z, both mirrors between them."""
+
+    camera_mirror: Mirror = Field(default_factory=lambda: Mirror(z_mm=30.0, angle_deg=45.0))
+    laser_mirror: Mirror = Field(
+        default_factory=lambda: Mirror(z_mm=80.0, angle_deg=22.5, width_mm=15.0, height_mm=20.0)
+    )
+    laser_z_mm: float = 120.0
+    housing: Housing | None = None
+
+    @model_validator(mode="after")
+    def _order(self) -> Probe:
+        if not 0.0 < self.camera_mirror.z_mm < self.laser_mirror.z_mm < self.laser_z_mm:
+            raise field_error(
+                "laser_mirror.z_mm", self.laser_mirror.z_mm,
+                "need 0 < camera_mirror.z_mm < laser_mirror.z_mm < laser_z_mm "
+                f"(got {self.camera_mirror.z_mm}, {self.laser_mirror.z_mm}, {self.laser_z_mm})",
+            )
+        if self.housing and self.housing.wall_mm * 2 >= self.housing.outer_diameter_mm:
+            raise field_error("housing.wall_mm", self.housing.wall_mm, "thicker than the tube")
+        return self
+
+
+# --------------------------------------------------------------------------- camera
+
+
+class Sensor(Model):
+    """EMVA 1288 linear sensor model (DESIGN.md §4)."""
+
+    quantum_efficiency: Annotated[float, Field(gt=0, le=1)] = 0.35
+    gain_dn_per_e: PosFloat = 0.064
+    read_noise_e: NonNegFloat = 10.0
+    dark_current_e_per_s: NonNegFloat = 5.0
+    full_well_e: PosFloat = 16000.0
+    bit_depth: Annotated[int, Field(ge=8, le=16)] = 10
+    black_level_dn: NonNegFloat = 0.0
+    pixel_pitch_um: PosFloat = 4.65
+
+
+class Camera(Model):
+    """Pinhole + Brown camera (DESIGN.md §2). Defaults: JAI CM-140 near seed 1 Table 1."""
+
+    name: str = "JAI CM-140"
+    image_size: tuple[Annotated[int, Field(gt=0)], Annotated[int, Field(gt=0)]] = (1392, 1040)
+    fx_px: PosFloat = 1970.478
+    fy_px: PosFloat = 1973.910
+    cx_px: float = 666.158
+    cy_px: float = 543.303
+    skew_px: float = 0.0
+    dist: tuple[float, float, float, float, float] = (-0.091, 0.168, 0.0, 0.0, 0.0)
+    exposure_s: PosFloat = 0.01
+    aperture_radius_mm: NonNegFloat = 0.0
+    focus_distance_mm: PosFloat | None = None
+    sensor: Sensor = Field(default_factory=Sensor)
+
+    @model_validator(mode="after")
+    def _principal_point(self) -> Camera:
+        w, h = self.image_size
+        if not 0.0 <= self.cx_px < w:
+            raise field_error("cx_px", self.cx_px, f"principal point outside the image (0..{w})")
+        if not 0.0 <= self.cy_px < h:
+            raise field_error("cy_px", self.cy_px, f"principal point outside the image (0..{h})")
+        if self.aperture_radius_mm > 0 and self.focus_distance_mm is None:
+            raise field_error(
+                "focus_distance_mm", None, "a thin lens (aperture_radius_mm > 0) needs a focus"
+            )
+        return self
+
+    def model(self) -> CameraModel:
+        return CameraModel.from_params(
+            self.image_size, self.fx_px, self.fy_px, self.cx_px, self.cy_px,
+            self.skew_px, self.dist,
+        )
+
+
+# --------------------------------------------------------------------------- emitters
+
+
+class Laser(Model):
+    """Laser line generator: one light sheet or a grating of ``n_sheets`` parallel sheets."""
+
+    power_mw: PosFloat = 250.0
+    wavelength_nm: Annotated[float, Field(gt=200, lt=2000)] = 650.0
+    thickness_mm: PosFloat = 0.1
+    fan_angle_deg: Annotated[float, Field(gt=0, lt=180)] = 90.0
+    n_sheets: Annotated[int, Field(ge=1, le=64)] = 1
+    sheet_spacing_mm: NonNegFloat = 0.0
+
+    @model_validator(mode="after")
+    def _grating(self) -> Laser:
+        if self.n_sheets > 1 and self.sheet_spacing_mm <= 0:
+            raise field_error(
+                "sheet_spacing_mm", self.sheet_spacing_mm, "a grating of sheets needs a spacing"
+            )
+        return self
+
+
+class PatternSet(Model):
+    """One family of projected patterns (seed 2 and DESIGN.md §7)."""
+
+    kind: Literal["trapezoidal", "sinusoidal", "gray", "white", "black"]
+    axis: Literal["x", "y", "both"] = "both"
+    period_px: PosFloat = 32.0
+    n_steps: Annotated[int, Field(ge=3, le=64)] = 3
+    n_bits: Annotated[int, Field(ge=1, le=16)] = 10
+
+
+class Projector(Model):
+    """A DMD projector; its pose is given in the camera frame (``T_cam_proj``)."""
+
+    name: str = "DMD"
+    resolution: tuple[Annotated[int, Field(gt=0)], Annotated[int, Field(gt=0)]] = (1024, 768)
+    fx_px: PosFloat = 2000.0
+    fy_px: PosFloat = 2000.0
+    cx_px: float = 512.0
+    cy_px: float = 700.0
+    dist: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
+    power_mw: PosFloat = 100.0
+    T_cam_proj: Pose = Field(
+        default_factory=lambda: Pose(rotation_deg=(0.0, -15.0, 0.0), translation_mm=(150, 0, 0))
+    )
+    patterns: list[PatternSet] = Field(
+        default_factory=lambda: [PatternSet(kind="trapezoidal"), PatternSet(kind="sinusoidal")]
+    )
+
+    def model(self) -> CameraModel:
+        return CameraModel.from_params(
+            self.resolution, self.fx_px, self.fy_px, self.cx_px, self.cy_px, 0.0, self.dist
+        )
+
+
+# --------------------------------------------------------------------------- targets
+
+
+class Checkerboard(Model):
+    """A planar checkerboard of ``squares`` = (nx, ny) squares; inner corners (nx-1)×(ny-1).
+
+    Target frame: origin at the first inner corner, x along the rows, y down the columns,
+    z into the board (the printed face is z = 0).
+    """
+
+    kind: Literal["checkerboard"] = "checkerboard"
+    squares: tuple[Annotated[int, Field(ge=3)], Annotated[int, Field(ge=3)]] = (11, 8)
+    square_mm: PosFloat = 4.0
+    border_mm: NonNegFloat = 4.0
+    thickness_mm: PosFloat = 2.0
+
+    @property
+    def inner_corners(self) -> tuple[int, int]:
+        return (self.squares[0] - 1, self.squares[1] - 1)
+
+
+class StepTarget(Model):
+    """Seed 1's 3D step target: ``n_steps`` steps, each face carrying a row of
+    ``n_points`` collinear feature points at ``point_spacing_mm`` (4 mm in Table 2)."""
+
+    kind: Literal["step_target"] = "step_target"
+    n_steps: Annotated[int, Field(ge=1, le=20)] = 3
+    step_height_mm: PosFloat = 5.0
+    step_depth_mm: PosFloat = 10.0
+    width_mm: PosFloat = 30.0
+    n_points: Annotated[int, Field(ge=3, le=50)] = 4
+    point_spacing_mm: PosFloat = 4.0
+    point_diameter_mm: PosFloat = 1.0
+
+    @model_validator(mode="after")
+    def _fits(self) -> StepTarget:
+        span = (self.n_points - 1) * self.point_spacing_mm + self.point_diameter_mm
+        if span > self.width_mm:
+            raise field_error(
+                "n_points", self.n_points,
+                f"a row spans {span} mm, wider than the target ({self.width_mm} mm)",
+            )
+        return self
+
+
+Target = Annotated[Checkerboard | StepTarget, Field(discriminator="kind")]
+
+
+# --------------------------------------------------------------------------- trajectory
+
+
+class ProbePose(Model):
+    """The probe in the bore frame: ``z_mm`` along the axis, ``roll_deg`` about it, and
+    optional decentring / tilt errors."""
+
+    z_mm: float
+    roll_deg: float = 0.0
+    offset_mm: Vec2 = (0.0, 0.0)
+    tilt_deg: Vec2 = (0.0, 0.0)
+
+
+class ProbeScan(Model):
+    """A regular scan: ``count`` stations from ``z_start_mm`` every ``z_step_mm``, each at
+    every roll in ``rolls_deg``."""
+
+    z_start_mm: float
+    z_step_mm: float
+    count: Annotated[int, Field(ge=1)]
+    rolls_deg: list[float] = Field(default_factory=lambda: [0.0])
+
+
+class Trajectory(Model):
+    probe_poses: list[ProbePose] = Field(default_factory=list)
+    probe_scan: ProbeScan | None = None
+    target_poses: list[Pose] = Field(default_factory=list)
+
+    def probe_stations(self) -> list[ProbePose]:
+        """Explicit poses followed by the expanded scan."""
+        out = list(self.probe_poses)
+        if self.probe_scan is not None:
+            s = self.probe_scan
+            out += [
+                ProbePose(z_mm=s.z_start_mm + i * s.z_step_mm, roll_deg=r)
+                for i in range(s.count)
+                for r in s.rolls_deg
+            ]
+        return out
+
+
+# --------------------------------------------------------------------------- settings
+
+
+class MeshSettings(Model):
+    """Tessellation of the CAD parts. ``tolerance_mm`` bounds the chord error (the largest
+    distance between the mesh and the exact surface) of curved faces."""
+
+    tolerance_mm: PosFloat = 0.002
+    angular_tolerance_deg: PosFloat = 1.0
+
+
+class RenderSettings(Model):
+    variant: str = "auto"
+    spp: Annotated[int, Field(ge=1)] = 16
+    max_depth: Annotated[int, Field(ge=1)] = 3
+    oversample: Annotated[int, Field(ge=1, le=8)] = 2
+    sensor_noise: bool = True
+
+
+# --------------------------------------------------------------------------- scene
+
+
+class Scene(Model):
+    """Everything a rig has. See DESIGN.md §1–3 and docs/conventions.md."""
+
+    schema_version: int = SCHEMA_VERSION
+    name: str
+    description: str = ""
+    seed: Annotated[int, Field(ge=0)] = 0
+    part: Part | None = None
+    probe: Probe | None = None
+    camera: Camera = Field(default_factory=Camera)
+    laser: Laser | None = None
+    projector: Projector | None = None
+    target: Target | None = None
+    trajectory: Trajectory = Field(default_factory=Trajectory)
+    render: RenderSettings = Field(default_factory=RenderSettings)
+    mesh: MeshSettings = Field(default_factory=MeshSettings)
+
+    @field_validator("schema_version")
+    @classmethod
+    def _version(cls, v: int) -> int:
+        if v != SCHEMA_VERSION:
+            raise ValueError(f"this boresim reads schema_version {SCHEMA_VERSION}")
+        return v
+
+    @model_validator(mode="after")
+    def _fits_in_bore(self) -> Scene:
+        if self.probe and self.probe.housing and self.part:
+            bore_d = (
+                self.part.bore_diameter_mm
+                if isinstance(self.part, CalibrationCylinder)
+                else self.part.caliber_mm
+            )
+            if self.probe.housing.outer_diameter_mm >= bore_d:
+                raise field_error(
+                    "probe.housing.outer_diameter_mm", self.probe.housing.outer_diameter_mm,
+                    f"the probe does not fit in the bore ({bore_d} mm)",
+                )
+        if self.part is not None:
+            n_explicit = len(self.trajectory.probe_poses)
+            for i, p in enumerate(self.trajectory.probe_stations()):
+                if not 0.0 <= p.z_mm <= self.part.length_mm:
+                    where = (
+                        f"trajectory.probe_poses.{i}.z_mm"
+                        if i < n_explicit
+                        else "trajectory.probe_scan"
+                    )
+                    raise field_error(
+                        where, p.z_mm,
+                        f"probe station at z = {p.z_mm} mm is outside the part "
+                        f"(0 to {self.part.length_mm} mm)",
+                    )
+        return self
+
+
+# --------------------------------------------------------------------------- I/O
+
+
+def _format_loc(loc: Iterable[Any]) -> str:
+    # Discriminated unions add the tag to the path ("part.calibration_cylinder.length_mm");
+    # drop it so the path is the one a user writes.
+    parts = [str(p) for p in loc]
+    tags = {"calibration_cylinder", "rifled_bore", "stepped", "array", "pit", "scratch",
+            "crack", "checkerboard", "step_target"}
+    return ".".join(p for p in parts if p not in tags)
+
+
+def _problems(err: ValidationError) -> list[tuple[str, Any, str]]:
+    out = []
+    for e in err.errors(include_url=False):
+        path = _format_loc(e["loc"])
+        ctx = e.get("ctx") or {}
+        if e["type"] == "scene_field":
+            path = f"{path}.{ctx['field']}" if path else ctx["field"]
+            out.append((path, ctx["value"], ctx["reason"]))
+        elif e["type"] == "extra_forbidden":
+            out.append((path, _MISSING, "unknown key"))
+        elif e["type"] == "missing":
+            out.append((path, _MISSING, "required field is missing"))
+        else:
+            msg = e["msg"].removeprefix("Value error, ")
+            out.append((path, e.get("input", _MISSING), msg))
+    return out
+
+
+def scene_from_dict(data: dict[str, Any], source: str = "") -> Scene:
+    """Validate a plain dict into a :class:`Scene`, raising :class:`SceneError`."""
+    try:
+        return Scene.model_validate(data)
+    except ValidationError as err:
+        raise SceneError(_problems(err), source) from None
+
+
+def scene_to_dict(scene: Scene) -> dict[str, Any]:
+    """Plain JSON-able dict; ``None`` fields are left out (TOML has no null)."""
+    return scene.model_dump(mode="json", exclude_none=True)
+
+
+def dumps_toml(scene: Scene) -> str:
+    import tomli_w
+
+    return tomli_w.dumps(scene_to_dict(scene))
+
+
+def dumps_json(scene: Scene) -> str:
+    return json.dumps(scene_to_dict(scene), indent=2, sort_keys=True)
+
+
+def loads_toml(text: str, overrides: Sequence[str] = (), source: str = "") -> Scene:
+    try:
+        data = tomllib.loads(text)
+    except tomllib.TOMLDecodeError as err:
+        raise SceneError([("(file)", _MISSING, f"not valid TOML: {err}")], source) from None
+    return scene_from_dict(apply_overrides(data, overrides), source)
+
+
+def load_scene(path: str | Path, overrides: Sequence[str] = ()) -> Scene:
+    """Load a scene from ``.toml`` or ``.json``, apply ``--set`` overrides, validate."""
+    path = Path(path)
+    try:
+        text = path.read_text()
+    except OSError as err:
+        raise SceneError([("(file)", str(path), err.strerror or str(err))]) from None
+    if path.suffix == ".json":
+        try:
+            data = json.loads(text)
+        except json.JSONDecodeError as err:
+            raise SceneError([("(file)", _MISSING, f"not valid JSON: {err}")], str(path)) from None
+        if not isinstance(data, dict):
+            raise SceneError([("(file)", _MISSING, "a scene is a JSON object")], str(path))
+        return scene_from_dict(apply_overrides(data, overrides), str(path))
+    return loads_toml(text, overrides, str(path))
+
+
+def save_scene(scene: Scene, path: str | Path) -> None:
+    """Write a scene as TOML or JSON (by suffix), atomically."""
+    path = Path(path)
+    text = dumps_json(scene) if path.suffix == ".json" else dumps_toml(scene)
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    tmp.replace(path)
+
+
+def _parse_value(text: str) -> Any:
+    try:
+        return tomllib.loads(f"v = {text}")["v"]
+    except tomllib.TOMLDecodeError:
+        return text  # a bare word is a string: --set camera.name=Basler
+
+
+def apply_overrides(data: dict[str, Any], overrides: Sequence[str]) -> dict[str, Any]:
+    """Apply ``path.to.field=value`` overrides (values parsed as TOML) to a scene dict.
+
+    List items are addressed by index (``part.sections.0.depth_mm=2``). Missing tables are
+    created, so ``--set laser.power_mw=100`` adds a laser with defaults otherwise.
+    """
+    data = json.loads(json.dumps(data))  # deep copy; TOML data is JSON-compatible
+    for ov in overrides:
+        key, sep, raw = ov.partition("=")
+        key = key.strip()
+        if not sep or not key:
+            raise SceneError([(ov, _MISSING, "an override reads path.to.field=value")])
+        node: Any = data
+        parts = key.split(".")
+        for i, p in enumerate(parts):
+            last = i == len(parts) - 1
+            if isinstance(node, list):
+                if not p.isdigit() or int(p) >= len(node):
+                    where = ".".join(parts[: i + 1])
+                    raise SceneError([(where, _MISSING, f"no item {p} (list of {len(node)})")])
+                if last:
+                    node[int(p)] = _parse_value(raw)
+                else:
+                    node = node[int(p)]
+            elif isinstance(node, dict):
+                if last:
+                    node[p] = _parse_value(raw)
+                else:
+                    node = node.setdefault(p, {})
+            else:
+                where = ".".join(parts[:i])
+                raise SceneError([(where, node, "is a value, not a table")])
+    return data
+
+
+def scene_hash(scene: Scene, fields: Sequence[str] | None = None) -> str:
+    """SHA-256 (hex, 16 chars) of the canonical JSON of the scene or of some top-level fields.
+
+    ``scene_hash(scene, ["part", "probe", "target", "mesh"])`` keys the geometry cache.
+    """
+    d = scene_to_dict(scene)
+    if fields is not None:
+        d = {k: d.get(k) for k in fields}
+    blob = json.dumps(d, sort_keys=True, separators=(",", ":")).encode()
+    return hashlib.sha256(blob).hexdigest()[:16]
