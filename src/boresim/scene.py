@@ -13,6 +13,7 @@ from __future__ import annotations
 import hashlib
 import json
 import math
+import re
 import tomllib
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -64,6 +65,12 @@ def field_error(field: str, value: Any, reason: str) -> PydanticCustomError:
     return PydanticCustomError(
         "scene_field", "{reason}", {"field": field, "value": value, "reason": reason}
     )
+
+
+def _five_coefficients(v: Any) -> Any:
+    if isinstance(v, list | tuple) and len(v) != 5:
+        raise ValueError(f"needs 5 coefficients (k1, k2, p1, p2, k3), got {len(v)}")
+    return v
 
 
 class Model(BaseModel):
@@ -498,6 +505,8 @@ class Camera(Model):
     focus_distance_mm: PosFloat | None = None
     sensor: Sensor = Field(default_factory=Sensor)
 
+    _dist = field_validator("dist", mode="before")(_five_coefficients)
+
     @model_validator(mode="after")
     def _principal_point(self) -> Camera:
         w, h = self.image_size
@@ -561,6 +570,7 @@ class Projector(Model):
     cy_px: float = 700.0
     dist: tuple[float, float, float, float, float] = (0.0, 0.0, 0.0, 0.0, 0.0)
     power_mw: PosFloat = 100.0
+    _dist = field_validator("dist", mode="before")(_five_coefficients)
     T_cam_proj: Pose = Field(
         default_factory=lambda: Pose(rotation_deg=(0.0, -15.0, 0.0), translation_mm=(150, 0, 0))
     )
@@ -782,10 +792,18 @@ def scene_to_dict(scene: Scene) -> dict[str, Any]:
     return scene.model_dump(mode="json", exclude_none=True)
 
 
+_TOML_ARRAY = re.compile(r"= \[\n((?:    [^\[\]{}\n]+,\n)+)\]")
+
+
 def dumps_toml(scene: Scene) -> str:
+    """TOML for people: arrays of plain values stay on one line (``image_size = [1392, 1040]``)."""
     import tomli_w
 
-    return tomli_w.dumps(scene_to_dict(scene))
+    text = tomli_w.dumps(scene_to_dict(scene))
+    return _TOML_ARRAY.sub(
+        lambda m: "= [" + ", ".join(v.strip().rstrip(",") for v in m.group(1).splitlines()) + "]",
+        text,
+    )
 
 
 def dumps_json(scene: Scene) -> str:

@@ -1,0 +1,177 @@
+"""Regenerate scenes/*.toml (the presets). Run: .venv/bin/python scripts/make_presets.py
+
+Board poses are drawn once from a fixed seed and kept only if every inner corner projects
+at least 30 px inside the image, so the presets are reproducible and fully in view.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from boresim.scene import (
+    Camera,
+    CalibrationCylinder,
+    Checkerboard,
+    Crack,
+    Laser,
+    Mirror,
+    PatternSet,
+    Pit,
+    Pose,
+    Probe,
+    ProbeScan,
+    Projector,
+    RenderSettings,
+    RifledBore,
+    Scene,
+    Scratch,
+    Sensor,
+    Trajectory,
+    WearProfile,
+    save_scene,
+)
+from boresim.transforms import apply, euler_xyz_deg
+
+OUT = Path(__file__).resolve().parent.parent / "scenes"
+
+
+def board_poses(
+    n: int,
+    camera: Camera,
+    board: Checkerboard,
+    dist_mm: tuple[float, float],
+    tilt_deg: float,
+    rng: np.random.Generator,
+    margin_px: float = 30.0,
+) -> list[Pose]:
+    model = camera.model()
+    nx, ny = board.inner_corners
+    obj = np.array([[i * board.square_mm, j * board.square_mm, 0.0] for j in range(ny)
+                    for i in range(nx)])
+    centre = obj.mean(axis=0)
+    w, h = camera.image_size
+    out: list[Pose] = []
+    while len(out) < n:
+        rx, ry = rng.uniform(-tilt_deg, tilt_deg, 2)
+        rz = rng.uniform(-15.0, 15.0)
+        z = rng.uniform(*dist_mm)
+        u, v = rng.uniform(0.3 * w, 0.7 * w), rng.uniform(0.3 * h, 0.7 * h)
+        ray = model.rays(np.array([[u, v]]))[0]
+        c = ray / ray[2] * z
+        R = euler_xyz_deg((rx, ry, rz))
+        pose = Pose(
+            rotation_deg=(round(rx, 3), round(ry, 3), round(rz, 3)),
+            translation_mm=tuple(round(float(a), 3) for a in c - R @ centre),  # type: ignore[arg-type]
+        )
+        q = model.project(apply(pose.matrix(), obj))
+        if (q.min(axis=0) > margin_px).all() and (q.max(axis=0) < [w - margin_px, h - margin_px]).all():
+            out.append(pose)
+    return out
+
+
+def main() -> None:
+    rng = np.random.default_rng(20181008)
+    cam = Camera()  # JAI CM-140, seed 1 Table 1 reference column
+    board = Checkerboard(squares=(11, 8), square_mm=4.0, border_mm=4.0)
+    save_scene(
+        Scene(
+            name="seed1_checkerboard",
+            description="Seed 1 §4: 15 board poses (calibrate on 14, check on the 15th) for "
+            "the JAI CM-140 camera; a small 11x8-square board of 4 mm squares at 85-110 mm.",
+            seed=1,
+            camera=cam,
+            target=board,
+            trajectory=Trajectory(target_poses=board_poses(15, cam, board, (85, 110), 25, rng)),
+        ),
+        OUT / "seed1_checkerboard.toml",
+    )
+    save_scene(
+        Scene(
+            name="seed1_cylinder",
+            description="Seed 1 rig: mirror probe (45° camera mirror, 22.5° laser mirror, "
+            "seed 1 Fig. 1) with a 250 mW laser in the stepped-groove calibration cylinder.",
+            seed=1,
+            part=CalibrationCylinder(),
+            probe=Probe(),
+            camera=cam,
+            laser=Laser(power_mw=250.0),
+            trajectory=Trajectory(
+                probe_scan=ProbeScan(z_start_mm=0.0, z_step_mm=13.0, count=20)
+            ),
+        ),
+        OUT / "seed1_cylinder.toml",
+    )
+    save_scene(
+        Scene(
+            name="rifled_bore_scan",
+            description="A 30 mm rifled bore (16 grooves, one turn in 28 calibres) eroded "
+            "near the origin of rifling, with three labelled defects, scanned along and "
+            "around the axis.",
+            seed=2,
+            part=RifledBore(
+                wear=WearProfile(
+                    z_mm=[0.0, 30.0, 80.0, 150.0], diameter_growth_mm=[0.6, 0.4, 0.1, 0.0]
+                ),
+                defects=[
+                    Pit(id="pit1", z_mm=40.0, azimuth_deg=10.0, diameter_mm=1.0, depth_mm=0.3),
+                    Scratch(id="scratch1", z_mm=70.0, azimuth_deg=100.0, length_mm=6.0,
+                            angle_deg=30.0),
+                    Crack(id="crack1", z_mm=110.0, azimuth_deg=200.0, length_mm=4.0),
+                ],
+            ),
+            probe=Probe(
+                camera_mirror=Mirror(z_mm=15.0, angle_deg=45.0, width_mm=10.0,
+                                     height_mm=14.0, thickness_mm=1.5),
+                laser_mirror=Mirror(z_mm=30.0, angle_deg=22.5, width_mm=6.0, height_mm=8.0,
+                                    thickness_mm=1.5),
+                laser_z_mm=50.0,
+            ),
+            camera=cam,
+            laser=Laser(power_mw=50.0, thickness_mm=0.05),
+            trajectory=Trajectory(
+                probe_scan=ProbeScan(z_start_mm=5.0, z_step_mm=10.0, count=14,
+                                     rolls_deg=[0.0, 90.0, 180.0, 270.0])
+            ),
+        ),
+        OUT / "rifled_bore_scan.toml",
+    )
+    cam2 = Camera(
+        name="Basler acA1300-30gm + Computar M1614-MP (seed 2 Eq. 4)",
+        image_size=(1296, 966),
+        fx_px=1953.98628,
+        fy_px=1975.60256,
+        cx_px=442.81141,
+        cy_px=143.97243,
+        dist=(-0.44429, 0.48021, 0.00267, 0.00165, 0.0),
+        sensor=Sensor(quantum_efficiency=0.5, gain_dn_per_e=0.1, read_noise_e=7.0,
+                      full_well_e=10000.0, bit_depth=12, pixel_pitch_um=3.75),
+    )
+    board2 = Checkerboard(squares=(9, 7), square_mm=15.0, border_mm=10.0, thickness_mm=5.0)
+    save_scene(
+        Scene(
+            name="seed2_projector_camera",
+            description="Seed 2 rig: Basler camera (A and kc of seed 2 Eq. 4) and a DMD "
+            "projector, 120 mm baseline; 20 board poses; trapezoidal three-step patterns per "
+            "axis (six in all), sinusoidal 4-step and Gray code for comparison.",
+            seed=3,
+            camera=cam2,
+            projector=Projector(
+                name="DMD 1024x768",
+                T_cam_proj=Pose(rotation_deg=(0.0, -14.0, 0.0), translation_mm=(120.0, 0.0, 10.0)),
+                patterns=[
+                    PatternSet(kind="trapezoidal", period_px=32.0),
+                    PatternSet(kind="sinusoidal", period_px=32.0, n_steps=4),
+                    PatternSet(kind="gray", n_bits=10),
+                ],
+            ),
+            target=board2,
+            trajectory=Trajectory(target_poses=board_poses(20, cam2, board2, (380, 450), 20, rng)),
+        ),
+        OUT / "seed2_projector_camera.toml",
+    )
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,198 @@
+"""Calibration results and failures, and their exports (JSON, OpenCV FileStorage YAML).
+
+A result carries what produced it (observations, flags, method options, seed), so it can be
+re-run and audited (mrcal style). A calibration that cannot be done returns a
+:class:`CalibrationFailure`: falsy, with a ``reason``; sweeps count these instead of
+catching exceptions.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import tempfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from boresim.calib.model import INTRINSIC_NAMES, CalibrationFlags
+from boresim.calib.observations import Observations
+from boresim.camera import CameraModel
+
+Array = NDArray[np.float64]
+
+
+@dataclass
+class CalibrationResult:
+    """A calibrated camera with its uncertainty and provenance.
+
+    Attributes
+    ----------
+    method : "zhang" | "tsai" | "opencv".
+    camera : the calibrated :class:`~boresim.camera.CameraModel`.
+    T_cam_target : list of (4, 4) — estimated pose of the target in each view (mm).
+    std : (10,) — standard deviation of each intrinsic of :data:`INTRINSIC_NAMES`
+        (px for fx fy cx cy skew, dimensionless for distortion); 0 for fixed ones.
+    covariance : (10, 10) — σ̂²(JᵀJ)⁻¹ of the intrinsics (zero rows for fixed ones).
+    pose_std : (V, 6) — std of (rx ry rz [rad], tx ty tz [mm]) per view.
+    rms_px : reprojection RMS over all points, sqrt(mean |r|²) (OpenCV convention).
+    rms_per_view_px : (V,) the same per view.
+    sigma_px : σ̂ per axis, sqrt(Σr²/dof). dof : 2N − number of free parameters.
+    free : (10,) bool — which intrinsics were estimated.
+    observations, flags : what was calibrated, with which options.
+    options : method options (principal point given to Tsai, seed, ...).
+    notes : warnings a reader must see (model bias, dropped views, ...).
+    """
+
+    method: str
+    camera: CameraModel
+    T_cam_target: list[Array]
+    std: Array
+    covariance: Array
+    pose_std: Array
+    rms_px: float
+    rms_per_view_px: Array
+    sigma_px: float
+    dof: int
+    free: NDArray[np.bool_]
+    observations: Observations
+    flags: CalibrationFlags
+    options: dict[str, Any] = field(default_factory=dict)
+    notes: list[str] = field(default_factory=list)
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def __bool__(self) -> bool:
+        return True
+
+    @property
+    def params(self) -> dict[str, float]:
+        """The ten intrinsics by name."""
+        from boresim.calib.model import intrinsics_vector
+
+        return dict(zip(INTRINSIC_NAMES, intrinsics_vector(self.camera).tolist(), strict=True))
+
+    @property
+    def std_by_name(self) -> dict[str, float]:
+        return dict(zip(INTRINSIC_NAMES, self.std.tolist(), strict=True))
+
+    def to_dict(self, include_observations: bool = True) -> dict[str, Any]:
+        """JSON-able form: camera, std, covariance, poses, RMS, flags, options, notes."""
+        d: dict[str, Any] = {
+            "ok": True,
+            "method": self.method,
+            "image_size": list(self.camera.image_size),
+            "K": self.camera.K.tolist(),
+            "dist": self.camera.dist.tolist(),
+            "params": self.params,
+            "std": self.std_by_name,
+            "free": dict(zip(INTRINSIC_NAMES, self.free.tolist(), strict=True)),
+            "covariance": self.covariance.tolist(),
+            "covariance_order": list(INTRINSIC_NAMES),
+            "rms_px": self.rms_px,
+            "rms_per_view_px": dict(
+                zip(self.observations.view_ids, self.rms_per_view_px.tolist(), strict=True)
+            ),
+            "sigma_px": self.sigma_px,
+            "dof": self.dof,
+            "T_cam_target": dict(
+                zip(
+                    self.observations.view_ids,
+                    [np.asarray(T).tolist() for T in self.T_cam_target],
+                    strict=True,
+                )
+            ),
+            "pose_std": self.pose_std.tolist(),
+            "flags": self.flags.to_dict(),
+            "options": self.options,
+            "notes": list(self.notes),
+            "info": self.info,
+        }
+        if include_observations:
+            d["observations"] = self.observations.to_dict()
+        return d
+
+
+@dataclass
+class CalibrationFailure:
+    """A calibration that could not be done. Falsy; ``reason`` says why in one line."""
+
+    method: str
+    reason: str
+    observations: Observations | None = None
+    options: dict[str, Any] = field(default_factory=dict)
+
+    def __bool__(self) -> bool:
+        return False
+
+    def to_dict(self, include_observations: bool = False) -> dict[str, Any]:
+        d: dict[str, Any] = {
+            "ok": False,
+            "method": self.method,
+            "reason": self.reason,
+            "options": self.options,
+        }
+        if include_observations and self.observations is not None:
+            d["observations"] = self.observations.to_dict()
+        return d
+
+
+Calibration = CalibrationResult | CalibrationFailure
+
+
+def write_json_atomic(path: str | os.PathLike[str], payload: Any) -> Path:
+    """Write JSON to ``path`` through a temporary file in the same folder and a rename."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            json.dump(payload, f, indent=1, allow_nan=True)
+            f.write("\n")
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise
+    return path
+
+
+def write_opencv_yaml(path: str | os.PathLike[str], result: CalibrationResult) -> Path:
+    """Export ``camera_matrix``, ``distortion_coefficients``, ``image_width``/``height``
+    (and the RMS) as an OpenCV FileStorage YAML file, written atomically."""
+    import cv2
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.stem}.tmp{path.suffix or '.yaml'}")
+    fs = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)
+    try:
+        fs.write("image_width", int(result.camera.image_size[0]))
+        fs.write("image_height", int(result.camera.image_size[1]))
+        fs.write("camera_matrix", np.asarray(result.camera.K, dtype=np.float64))
+        fs.write("distortion_coefficients", result.camera.dist.reshape(1, 5).astype(np.float64))
+        fs.write("avg_reprojection_error", float(result.rms_px))
+        fs.write("calibration_method", result.method)
+    finally:
+        fs.release()
+    os.replace(tmp, path)
+    return path
+
+
+def read_opencv_yaml(path: str | os.PathLike[str]) -> CameraModel:
+    """Read a camera back from :func:`write_opencv_yaml`'s format."""
+    import cv2
+
+    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
+    try:
+        K = fs.getNode("camera_matrix").mat()
+        dist = fs.getNode("distortion_coefficients").mat().reshape(-1)
+        w = int(fs.getNode("image_width").real())
+        h = int(fs.getNode("image_height").real())
+    finally:
+        fs.release()
+    d = np.zeros(5)
+    d[: min(5, dist.size)] = dist[:5]
+    return CameraModel((w, h), np.asarray(K, dtype=np.float64), d)
