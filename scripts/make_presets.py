@@ -11,8 +11,8 @@ from pathlib import Path
 import numpy as np
 
 from boresim.scene import (
-    Camera,
     CalibrationCylinder,
+    Camera,
     Checkerboard,
     Crack,
     Laser,
@@ -23,7 +23,6 @@ from boresim.scene import (
     Probe,
     ProbeScan,
     Projector,
-    RenderSettings,
     RifledBore,
     Scene,
     Scratch,
@@ -48,8 +47,9 @@ def board_poses(
 ) -> list[Pose]:
     model = camera.model()
     nx, ny = board.inner_corners
-    obj = np.array([[i * board.square_mm, j * board.square_mm, 0.0] for j in range(ny)
-                    for i in range(nx)])
+    obj = np.array(
+        [[i * board.square_mm, j * board.square_mm, 0.0] for j in range(ny) for i in range(nx)]
+    )
     centre = obj.mean(axis=0)
     w, h = camera.image_size
     out: list[Pose] = []
@@ -66,7 +66,9 @@ def board_poses(
             translation_mm=tuple(round(float(a), 3) for a in c - R @ centre),  # type: ignore[arg-type]
         )
         q = model.project(apply(pose.matrix(), obj))
-        if (q.min(axis=0) > margin_px).all() and (q.max(axis=0) < [w - margin_px, h - margin_px]).all():
+        if (q.min(axis=0) > margin_px).all() and (
+            q.max(axis=0) < [w - margin_px, h - margin_px]
+        ).all():
             out.append(pose)
     return out
 
@@ -97,9 +99,7 @@ def main() -> None:
             probe=Probe(),
             camera=cam,
             laser=Laser(power_mw=250.0),
-            trajectory=Trajectory(
-                probe_scan=ProbeScan(z_start_mm=0.0, z_step_mm=13.0, count=20)
-            ),
+            trajectory=Trajectory(probe_scan=ProbeScan(z_start_mm=0.0, z_step_mm=13.0, count=20)),
         ),
         OUT / "seed1_cylinder.toml",
     )
@@ -116,23 +116,27 @@ def main() -> None:
                 ),
                 defects=[
                     Pit(id="pit1", z_mm=40.0, azimuth_deg=10.0, diameter_mm=1.0, depth_mm=0.3),
-                    Scratch(id="scratch1", z_mm=70.0, azimuth_deg=100.0, length_mm=6.0,
-                            angle_deg=30.0),
+                    Scratch(
+                        id="scratch1", z_mm=70.0, azimuth_deg=100.0, length_mm=6.0, angle_deg=30.0
+                    ),
                     Crack(id="crack1", z_mm=110.0, azimuth_deg=200.0, length_mm=4.0),
                 ],
             ),
             probe=Probe(
-                camera_mirror=Mirror(z_mm=15.0, angle_deg=45.0, width_mm=10.0,
-                                     height_mm=14.0, thickness_mm=1.5),
-                laser_mirror=Mirror(z_mm=30.0, angle_deg=22.5, width_mm=6.0, height_mm=8.0,
-                                    thickness_mm=1.5),
+                camera_mirror=Mirror(
+                    z_mm=15.0, angle_deg=45.0, width_mm=10.0, height_mm=14.0, thickness_mm=1.5
+                ),
+                laser_mirror=Mirror(
+                    z_mm=30.0, angle_deg=22.5, width_mm=6.0, height_mm=8.0, thickness_mm=1.5
+                ),
                 laser_z_mm=50.0,
             ),
             camera=cam,
             laser=Laser(power_mw=50.0, thickness_mm=0.05),
             trajectory=Trajectory(
-                probe_scan=ProbeScan(z_start_mm=5.0, z_step_mm=10.0, count=14,
-                                     rolls_deg=[0.0, 90.0, 180.0, 270.0])
+                probe_scan=ProbeScan(
+                    z_start_mm=5.0, z_step_mm=10.0, count=14, rolls_deg=[0.0, 90.0, 180.0, 270.0]
+                )
             ),
         ),
         OUT / "rifled_bore_scan.toml",
@@ -145,8 +149,14 @@ def main() -> None:
         cx_px=442.81141,
         cy_px=143.97243,
         dist=(-0.44429, 0.48021, 0.00267, 0.00165, 0.0),
-        sensor=Sensor(quantum_efficiency=0.5, gain_dn_per_e=0.1, read_noise_e=7.0,
-                      full_well_e=10000.0, bit_depth=12, pixel_pitch_um=3.75),
+        sensor=Sensor(
+            quantum_efficiency=0.5,
+            gain_dn_per_e=0.1,
+            read_noise_e=7.0,
+            full_well_e=10000.0,
+            bit_depth=12,
+            pixel_pitch_um=3.75,
+        ),
     )
     board2 = Checkerboard(squares=(9, 7), square_mm=15.0, border_mm=10.0, thickness_mm=5.0)
     save_scene(

@@ -45,8 +45,9 @@ def test_composition_reads_by_frame_names(r1, t1, r2, t2) -> None:  # type: igno
     T_world_cam = T_world_probe @ T_probe_cam
     np.testing.assert_allclose(apply(T_world_cam, p_cam), p_world, atol=1e-9)
     np.testing.assert_allclose(T_world_cam @ invert(T_world_cam), np.eye(4), atol=1e-12)
-    np.testing.assert_allclose(invert(T_world_cam), invert(T_probe_cam) @ invert(T_world_probe),
-                               atol=1e-9)
+    np.testing.assert_allclose(
+        invert(T_world_cam), invert(T_probe_cam) @ invert(T_world_probe), atol=1e-9
+    )
     assert is_rigid(T_world_cam)
 
 
@@ -67,8 +68,10 @@ def test_rotation_angle_is_an_angle() -> None:
 
 
 def test_euler_order_is_extrinsic_xyz() -> None:
-    np.testing.assert_allclose(euler_xyz_deg((10, 20, 30)),
-                               rot_z(np.radians(30)) @ rot_y(np.radians(20)) @ rot_x(np.radians(10)))
+    np.testing.assert_allclose(
+        euler_xyz_deg((10, 20, 30)),
+        rot_z(np.radians(30)) @ rot_y(np.radians(20)) @ rot_x(np.radians(10)),
+    )
 
 
 def test_reflection_is_a_mirror() -> None:
@@ -83,8 +86,15 @@ def test_reflection_is_a_mirror() -> None:
     np.testing.assert_allclose(M[:3, :3] @ [0, 0, 1.0], [1.0, 0.0, 0.0], atol=1e-12)
 
 
-CAM = CameraModel.from_params((1392, 1040), 1970.5, 1973.9, 666.2, 543.3, skew=0.7,
-                              dist=(-0.091, 0.168, 0.0012, -0.0008, 0.01))
+CAM = CameraModel.from_params(
+    (1392, 1040),
+    1970.5,
+    1973.9,
+    666.2,
+    543.3,
+    skew=0.7,
+    dist=(-0.091, 0.168, 0.0012, -0.0008, 0.01),
+)
 
 
 def test_principal_point_is_where_the_axis_lands() -> None:
@@ -115,8 +125,9 @@ def test_project_matches_opencv() -> None:
     # cv2.projectPoints ignores K[0, 1] (skew), so compare on the zero-skew camera.
     cam = CameraModel(CAM.image_size, CAM.K * [[1, 0, 1], [1, 1, 1], [1, 1, 1]], CAM.dist)
     rng = np.random.default_rng(0)
-    p = np.column_stack([rng.uniform(-40, 40, 200), rng.uniform(-30, 30, 200),
-                         rng.uniform(80, 200, 200)])
+    p = np.column_stack(
+        [rng.uniform(-40, 40, 200), rng.uniform(-30, 30, 200), rng.uniform(80, 200, 200)]
+    )
     ours = cam.project(p)
     cv, _ = cv2.projectPoints(p, np.zeros(3), np.zeros(3), cam.K, cam.dist)
     np.testing.assert_allclose(ours, cv.reshape(-1, 2), atol=1e-9)

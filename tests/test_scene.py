@@ -37,8 +37,12 @@ PRESETS = sorted(SCENES.glob("*.toml"))
 
 def test_there_are_the_four_presets() -> None:
     names = {p.stem for p in PRESETS}
-    assert {"seed1_cylinder", "seed1_checkerboard", "rifled_bore_scan",
-            "seed2_projector_camera"} <= names
+    assert {
+        "seed1_cylinder",
+        "seed1_checkerboard",
+        "rifled_bore_scan",
+        "seed2_projector_camera",
+    } <= names
 
 
 @pytest.mark.parametrize("path", PRESETS, ids=lambda p: p.stem)
@@ -86,11 +90,20 @@ def scenes(draw: st.DrawFn) -> Scene:
         outer_diameter_mm=bore + 2 * wall,
         length_mm=200.0,
         sections=[
-            SteppedGroove(start_mm=10.0, length_mm=40.0, n_steps=n_steps,
-                          step_width_mm=draw(st.floats(1.0, 3.0)),
-                          azimuth_deg=draw(finite)),
-            GrooveArray(start_mm=60.0, length_mm=60.0, count=draw(st.integers(1, 5)),
-                        depth_mm=draw(st.floats(0.1, 5.0)), pitch_mm=10.0),
+            SteppedGroove(
+                start_mm=10.0,
+                length_mm=40.0,
+                n_steps=n_steps,
+                step_width_mm=draw(st.floats(1.0, 3.0)),
+                azimuth_deg=draw(finite),
+            ),
+            GrooveArray(
+                start_mm=60.0,
+                length_mm=60.0,
+                count=draw(st.integers(1, 5)),
+                depth_mm=draw(st.floats(0.1, 5.0)),
+                pitch_mm=10.0,
+            ),
         ],
     )
     return Scene(
@@ -120,9 +133,15 @@ def test_override_sets_the_field(fx: float) -> None:
 
 
 def test_overrides_reach_lists_and_create_tables() -> None:
-    s = load_scene(SCENES / "seed1_cylinder.toml",
-                   ["part.sections.2.depth_mm=1.5", "laser.power_mw=100",
-                    "camera.name=Basler", "camera.dist=[0.1, 0, 0, 0, 0]"])
+    s = load_scene(
+        SCENES / "seed1_cylinder.toml",
+        [
+            "part.sections.2.depth_mm=1.5",
+            "laser.power_mw=100",
+            "camera.name=Basler",
+            "camera.dist=[0.1, 0, 0, 0, 0]",
+        ],
+    )
     assert isinstance(s.part, CalibrationCylinder)
     assert s.part.sections[2].depth_mm == 1.5  # type: ignore[union-attr]
     assert s.laser is not None and s.laser.power_mw == 100
@@ -147,14 +166,20 @@ BAD = [
     ("groove deeper than wall", ["part.sections.3.depth_mm=20"], "part.sections.3.depth_mm"),
     ("step count of 0", ["part.sections.0.n_steps=0"], "part.sections.0.n_steps"),
     ("mirror angle 90°", ["probe.camera_mirror.angle_deg=90"], "probe.camera_mirror.angle_deg"),
-    ("mirror angle negative", ["probe.laser_mirror.angle_deg=-22.5"],
-     "probe.laser_mirror.angle_deg"),
+    (
+        "mirror angle negative",
+        ["probe.laser_mirror.angle_deg=-22.5"],
+        "probe.laser_mirror.angle_deg",
+    ),
     ("outer diameter below bore", ["part.outer_diameter_mm=90"], "part.outer_diameter_mm"),
     ("section past the end", ["part.sections.3.start_mm=290"], "part.sections.3.length_mm"),
     ("overlapping sections", ["part.sections.1.start_mm=60"], "part.sections.1.start_mm"),
     ("principal point outside", ["camera.cx_px=2000"], "camera.cx_px"),
-    ("quantum efficiency > 1", ["camera.sensor.quantum_efficiency=1.5"],
-     "camera.sensor.quantum_efficiency"),
+    (
+        "quantum efficiency > 1",
+        ["camera.sensor.quantum_efficiency=1.5"],
+        "camera.sensor.quantum_efficiency",
+    ),
     ("bit depth 20", ["camera.sensor.bit_depth=20"], "camera.sensor.bit_depth"),
     ("wrong type", ["camera.fx_px='wide'"], "camera.fx_px"),
     ("distortion of 4 terms", ["camera.dist=[0, 0, 0, 0]"], "camera.dist"),
@@ -164,7 +189,7 @@ BAD = [
     ("laser grating without spacing", ["laser.n_sheets=3"], "laser.sheet_spacing_mm"),
     ("schema version", ["schema_version=7"], "schema_version"),
     ("unknown part kind", ["part.kind='sphere'"], "part"),
-    ("missing name", 'seed = 1\n', "name"),
+    ("missing name", "seed = 1\n", "name"),
     ("negative seed", ["seed=-1"], "seed"),
 ]
 
@@ -193,9 +218,24 @@ def test_rifled_bore_checks() -> None:
     b = RifledBore(twist_calibers=25.0)
     assert b.twist_length_mm == pytest.approx(25.0 * 30.0, rel=1e-12)
     with pytest.raises(SceneError, match=r"defects\.0\.z_mm"):
-        scene_from_dict({"name": "b", "part": {"kind": "rifled_bore", "defects": [
-            {"kind": "pit", "id": "p", "z_mm": 500, "azimuth_deg": 0,
-             "diameter_mm": 1, "depth_mm": 0.1}]}})
+        scene_from_dict(
+            {
+                "name": "b",
+                "part": {
+                    "kind": "rifled_bore",
+                    "defects": [
+                        {
+                            "kind": "pit",
+                            "id": "p",
+                            "z_mm": 500,
+                            "azimuth_deg": 0,
+                            "diameter_mm": 1,
+                            "depth_mm": 0.1,
+                        }
+                    ],
+                },
+            }
+        )
 
 
 def test_errors_from_files() -> None:
@@ -203,15 +243,20 @@ def test_errors_from_files() -> None:
         loads_toml("name = ")
     with pytest.raises(SceneError, match="No such file"):
         load_scene("/nonexistent/scene.toml")
-    with pytest.raises(SceneError, match="path.to.field=value"):
+    with pytest.raises(SceneError, match=r"path\.to\.field=value"):
         load_scene(SCENES / "seed1_cylinder.toml", ["camera.fx_px"])
     with pytest.raises(SceneError, match="no item 9"):
         load_scene(SCENES / "seed1_cylinder.toml", ["part.sections.9.depth_mm=1"])
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess[str]:
-    return subprocess.run([sys.executable, "-m", "boresim.cli", *args],
-                          capture_output=True, text=True, cwd=REPO, timeout=60)
+    return subprocess.run(
+        [sys.executable, "-m", "boresim.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=REPO,
+        timeout=60,
+    )
 
 
 def test_cli_bad_scene_exits_2_with_the_field_and_no_traceback() -> None:
@@ -228,9 +273,11 @@ def test_cli_scene_prints_resolved_overridden_scene() -> None:
 
 
 def test_help_does_not_import_heavy_packages() -> None:
-    code = ("import sys; from boresim.cli import _parser; _parser().format_help(); "
-            "bad = [m for m in ('mitsuba', 'drjit', 'cadquery', 'OCP', 'cv2', 'trimesh') "
-            "if m in sys.modules]; print(','.join(bad))")
+    code = (
+        "import sys; from boresim.cli import _parser; _parser().format_help(); "
+        "bad = [m for m in ('mitsuba', 'drjit', 'cadquery', 'OCP', 'cv2', 'trimesh') "
+        "if m in sys.modules]; print(','.join(bad))"
+    )
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == ""

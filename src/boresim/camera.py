@@ -37,7 +37,7 @@ def _distort_jacobian(xy: Array, dist: Array) -> Array:
     r2 = x * x + y * y
     radial = 1.0 + r2 * (k1 + r2 * (k2 + r2 * k3))
     dradial_dr2 = k1 + r2 * (2.0 * k2 + 3.0 * k3 * r2)
-    J = np.empty(xy.shape[:-1] + (2, 2))
+    J = np.empty((*xy.shape[:-1], 2, 2))
     J[..., 0, 0] = radial + 2.0 * x * x * dradial_dr2 + 2.0 * p1 * y + 6.0 * p2 * x
     J[..., 0, 1] = 2.0 * x * y * dradial_dr2 + 2.0 * p1 * x + 2.0 * p2 * y
     J[..., 1, 0] = 2.0 * x * y * dradial_dr2 + 2.0 * p1 * x + 2.0 * p2 * y
@@ -141,7 +141,7 @@ class CameraModel:
     def rays(self, q_px: ArrayLike) -> Array:
         """Unit ray directions ``(N, 3)`` in the camera frame through pixels ``q_px``."""
         xy = undistort_normalized(self.pixels_to_normalized(q_px), self.dist)
-        d = np.concatenate([xy, np.ones(xy.shape[:-1] + (1,))], axis=-1)
+        d = np.concatenate([xy, np.ones((*xy.shape[:-1], 1))], axis=-1)
         return d / np.linalg.norm(d, axis=-1, keepdims=True)
 
     def unproject(self, q_px: ArrayLike, depth_z: ArrayLike) -> Array:

@@ -150,11 +150,7 @@ class DatasetWriter:
 
     def has_frame(self, frame_id: str) -> bool:
         f = self.frames.get(frame_id)
-        return bool(
-            f
-            and (self.root / f["file"]).exists()
-            and (self.root / f["truth"]).exists()
-        )
+        return bool(f and (self.root / f["file"]).exists() and (self.root / f["truth"]).exists())
 
     def write_frame(
         self,
@@ -171,7 +167,8 @@ class DatasetWriter:
         img_rel, truth_rel = f"images/{name}.png", f"truth/{name}.npz"
         atomic_write_bytes(self.root / img_rel, encode_png16(image))
         buf = io.BytesIO()
-        np.savez_compressed(buf, **{k: np.asarray(v) for k, v in truth.items()})
+        arrays: dict[str, Any] = {k: np.asarray(v) for k, v in truth.items()}
+        np.savez_compressed(buf, **arrays)
         atomic_write_bytes(self.root / truth_rel, buf.getvalue())
         entry = {"id": frame_id, "file": img_rel, "truth": truth_rel, **_jsonable(dict(meta))}
         self.frames[frame_id] = entry

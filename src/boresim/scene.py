@@ -11,6 +11,7 @@ Units: mm, degrees only where the name says ``_deg``, pixels where it says ``_px
 from __future__ import annotations
 
 import hashlib
+import itertools
 import json
 import math
 import re
@@ -52,8 +53,10 @@ class SceneError(ValueError):
         self.problems = list(problems)
         self.source = source
         where = f"{source}: " if source else ""
-        lines = [f"{where}{p} = {v!r}: {r}" if v is not _MISSING else f"{where}{p}: {r}"
-                 for p, v, r in self.problems]
+        lines = [
+            f"{where}{p} = {v!r}: {r}" if v is not _MISSING else f"{where}{p}: {r}"
+            for p, v, r in self.problems
+        ]
         super().__init__("\n".join(lines))
 
 
@@ -128,7 +131,8 @@ class SteppedGroove(Model):
     def _fits(self) -> SteppedGroove:
         if self.orientation == "ring" and self.footprint_mm > self.length_mm + 1e-9:
             raise field_error(
-                "length_mm", self.length_mm,
+                "length_mm",
+                self.length_mm,
                 f"{self.n_steps} ring steps of {self.step_width_mm} mm need "
                 f"{self.footprint_mm} mm along the axis",
             )
@@ -165,12 +169,14 @@ class GrooveArray(Model):
     def _fits(self) -> GrooveArray:
         if self.pitch_mm <= self.width_mm and self.count > 1:
             raise field_error(
-                "pitch_mm", self.pitch_mm,
+                "pitch_mm",
+                self.pitch_mm,
                 f"pitch must exceed the groove width ({self.width_mm} mm) or grooves merge",
             )
         if self.orientation == "ring" and self.footprint_mm > self.length_mm + 1e-9:
             raise field_error(
-                "length_mm", self.length_mm,
+                "length_mm",
+                self.length_mm,
                 f"{self.count} ring grooves at {self.pitch_mm} mm pitch need "
                 f"{self.footprint_mm} mm along the axis",
             )
@@ -214,7 +220,8 @@ class CalibrationCylinder(Model):
     def _consistent(self) -> CalibrationCylinder:
         if self.outer_diameter_mm <= self.bore_diameter_mm:
             raise field_error(
-                "outer_diameter_mm", self.outer_diameter_mm,
+                "outer_diameter_mm",
+                self.outer_diameter_mm,
                 f"must exceed the bore diameter ({self.bore_diameter_mm} mm)",
             )
         circumference = math.pi * self.bore_diameter_mm
@@ -224,28 +231,32 @@ class CalibrationCylinder(Model):
             depth_value = s.depth_mm if isinstance(s, GrooveArray) else s.n_steps
             if s.max_depth_mm >= self.wall_mm:
                 raise field_error(
-                    f"sections.{i}.{depth_field}", depth_value,
+                    f"sections.{i}.{depth_field}",
+                    depth_value,
                     f"groove {s.max_depth_mm} mm deep is not shallower than the wall "
                     f"({self.wall_mm} mm)",
                 )
             if s.start_mm + s.length_mm > self.length_mm + 1e-9:
                 raise field_error(
-                    f"sections.{i}.length_mm", s.length_mm,
+                    f"sections.{i}.length_mm",
+                    s.length_mm,
                     f"section ends at {s.start_mm + s.length_mm} mm, beyond the cylinder "
                     f"({self.length_mm} mm)",
                 )
             if s.orientation == "axial" and s.footprint_mm >= circumference:
                 raise field_error(
-                    f"sections.{i}.orientation", s.orientation,
+                    f"sections.{i}.orientation",
+                    s.orientation,
                     f"features span {s.footprint_mm:.1f} mm of arc, more than the "
                     f"circumference ({circumference:.1f} mm)",
                 )
             spans.append((s.start_mm, s.start_mm + s.length_mm, i))
         spans.sort()
-        for (_, e0, i0), (s1, _, i1) in zip(spans, spans[1:], strict=False):
+        for (_, e0, i0), (s1, _, i1) in itertools.pairwise(spans):
             if s1 < e0 - 1e-9:
                 raise field_error(
-                    f"sections.{i1}.start_mm", self.sections[i1].start_mm,
+                    f"sections.{i1}.start_mm",
+                    self.sections[i1].start_mm,
                     f"overlaps section {i0}, which ends at {e0} mm",
                 )
         return self
@@ -261,10 +272,11 @@ class WearProfile(Model):
     def _shape(self) -> WearProfile:
         if len(self.z_mm) != len(self.diameter_growth_mm):
             raise field_error(
-                "diameter_growth_mm", self.diameter_growth_mm,
+                "diameter_growth_mm",
+                self.diameter_growth_mm,
                 f"needs one value per z_mm point ({len(self.z_mm)})",
             )
-        if any(b <= a for a, b in zip(self.z_mm, self.z_mm[1:], strict=False)):
+        if any(b <= a for a, b in itertools.pairwise(self.z_mm)):
             raise field_error("z_mm", self.z_mm, "must be strictly increasing")
         return self
 
@@ -365,18 +377,21 @@ class RifledBore(Model):
         wall = (self.outer_diameter_mm - self.caliber_mm) / 2.0
         if wall <= 0:
             raise field_error(
-                "outer_diameter_mm", self.outer_diameter_mm,
+                "outer_diameter_mm",
+                self.outer_diameter_mm,
                 f"must exceed the caliber ({self.caliber_mm} mm)",
             )
         max_wear = max(self.wear.diameter_growth_mm) / 2.0 if self.wear else 0.0
         if self.groove_depth_mm + max_wear >= wall:
             raise field_error(
-                "groove_depth_mm", self.groove_depth_mm,
+                "groove_depth_mm",
+                self.groove_depth_mm,
                 f"groove (plus wear) is not shallower than the wall ({wall} mm)",
             )
         if self.groove_width_mm >= self.pitch_arc_mm:
             raise field_error(
-                "groove_width_mm", self.groove_width_mm,
+                "groove_width_mm",
+                self.groove_width_mm,
                 f"{self.n_grooves} grooves of this width leave no land (pitch "
                 f"{self.pitch_arc_mm:.4f} mm of arc)",
             )
@@ -384,13 +399,15 @@ class RifledBore(Model):
             self.land_width_mm, self.land_width_resolved_mm, abs_tol=1e-3
         ):
             raise field_error(
-                "land_width_mm", self.land_width_mm,
+                "land_width_mm",
+                self.land_width_mm,
                 f"lands and grooves must fill the circumference: expected "
                 f"{self.land_width_resolved_mm:.4f} mm",
             )
         if (self.twist_calibers is None) == (self.twist_angle_deg is None):
             raise field_error(
-                "twist_calibers", self.twist_calibers,
+                "twist_calibers",
+                self.twist_calibers,
                 "give exactly one of twist_calibers and twist_angle_deg",
             )
         if self.twist_angle_deg is not None and not 0.0 <= self.twist_angle_deg < 45.0:
@@ -464,7 +481,8 @@ class Probe(Model):
     def _order(self) -> Probe:
         if not 0.0 < self.camera_mirror.z_mm < self.laser_mirror.z_mm < self.laser_z_mm:
             raise field_error(
-                "laser_mirror.z_mm", self.laser_mirror.z_mm,
+                "laser_mirror.z_mm",
+                self.laser_mirror.z_mm,
                 "need 0 < camera_mirror.z_mm < laser_mirror.z_mm < laser_z_mm "
                 f"(got {self.camera_mirror.z_mm}, {self.laser_mirror.z_mm}, {self.laser_z_mm})",
             )
@@ -522,8 +540,13 @@ class Camera(Model):
 
     def model(self) -> CameraModel:
         return CameraModel.from_params(
-            self.image_size, self.fx_px, self.fy_px, self.cx_px, self.cy_px,
-            self.skew_px, self.dist,
+            self.image_size,
+            self.fx_px,
+            self.fy_px,
+            self.cx_px,
+            self.cy_px,
+            self.skew_px,
+            self.dist,
         )
 
 
@@ -623,7 +646,8 @@ class StepTarget(Model):
         span = (self.n_points - 1) * self.point_spacing_mm + self.point_diameter_mm
         if span > self.width_mm:
             raise field_error(
-                "n_points", self.n_points,
+                "n_points",
+                self.n_points,
                 f"a row spans {span} mm, wider than the target ({self.width_mm} mm)",
             )
         return self
@@ -729,7 +753,8 @@ class Scene(Model):
             )
             if self.probe.housing.outer_diameter_mm >= bore_d:
                 raise field_error(
-                    "probe.housing.outer_diameter_mm", self.probe.housing.outer_diameter_mm,
+                    "probe.housing.outer_diameter_mm",
+                    self.probe.housing.outer_diameter_mm,
                     f"the probe does not fit in the bore ({bore_d} mm)",
                 )
         if self.part is not None:
@@ -742,7 +767,8 @@ class Scene(Model):
                         else "trajectory.probe_scan"
                     )
                     raise field_error(
-                        where, p.z_mm,
+                        where,
+                        p.z_mm,
                         f"probe station at z = {p.z_mm} mm is outside the part "
                         f"(0 to {self.part.length_mm} mm)",
                     )
@@ -756,8 +782,17 @@ def _format_loc(loc: Iterable[Any]) -> str:
     # Discriminated unions add the tag to the path ("part.calibration_cylinder.length_mm");
     # drop it so the path is the one a user writes.
     parts = [str(p) for p in loc]
-    tags = {"calibration_cylinder", "rifled_bore", "stepped", "array", "pit", "scratch",
-            "crack", "checkerboard", "step_target"}
+    tags = {
+        "calibration_cylinder",
+        "rifled_bore",
+        "stepped",
+        "array",
+        "pit",
+        "scratch",
+        "crack",
+        "checkerboard",
+        "step_target",
+    }
     return ".".join(p for p in parts if p not in tags)
 
 

@@ -34,7 +34,7 @@ from numpy.typing import ArrayLike
 from boresim.scene import Camera
 
 PLUGIN = "boresim_camera"
-NEWTON_ITERATIONS = 8
+NEWTON_ITERATIONS = 20
 
 _registered: set[str] = set()
 
@@ -60,6 +60,7 @@ def _make_class(mi: Any, dr: Any) -> type:
             self.focus = float(props.get("focus_distance_mm", 1.0))
             T = np.array([float(x) for x in str(props.get("T_world_cam")).split()]).reshape(4, 4)
             self.T = T
+            self.centre_rays = bool(props.get("centre_rays", False))
             self.m_needs_sample_3 = self.aperture > 0.0
             size = self.film().size()
             self.W, self.H = int(size[0]), int(size[1])
@@ -85,8 +86,11 @@ def _make_class(mi: Any, dr: Any) -> type:
             return x, y
 
         def _local_ray(self, sample2: Any, sample3: Any) -> tuple[Any, Any]:
-            u = sample2.x * self.W - 0.5
-            v = sample2.y * self.H - 0.5
+            if self.centre_rays:  # truth buffers: the ray through the pixel centre
+                u, v = dr.floor(sample2.x * self.W), dr.floor(sample2.y * self.H)
+            else:
+                u = sample2.x * self.W - 0.5
+                v = sample2.y * self.H - 0.5
             yd = (v - self.cy) / self.fy
             xd = (u - self.cx - self.skew * yd) / self.fx
             x, y = self._undistort(xd, yd)
@@ -184,6 +188,7 @@ def sensor_dict(
     sampler: str = "stratified",
     pixel_format: str | None = None,
     image_size: tuple[int, int] | None = None,
+    centre_rays: bool = False,
 ) -> dict[str, Any]:
     """A dict for ``mi.load_dict`` holding the exact camera of ``camera`` at ``T_world_cam``.
 
@@ -201,6 +206,8 @@ def sensor_dict(
         (default: chosen from the current variant).
     image_size : (width, height) override of ``camera.image_size`` (tests, benchmarks);
         intrinsics are used as given.
+    centre_rays : shoot every sample through its pixel centre (for per-pixel truth buffers
+        such as the ``position`` AOV; an image rendered so is aliased).
 
     Notes
     -----
@@ -234,6 +241,8 @@ def sensor_dict(
         "film": film_dict(w, h, pixel_format),
         "sampler": {"type": sampler, "sample_count": int(spp), "seed": int(seed)},
     }
+    if centre_rays:
+        d["centre_rays"] = True
     if camera.aperture_radius_mm > 0:
         d["aperture_radius_mm"] = float(camera.aperture_radius_mm)
         d["focus_distance_mm"] = float(camera.focus_distance_mm or 1.0)
