@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import itertools
 import logging
 from typing import Any
 
@@ -73,7 +74,7 @@ def assemble(
     C = sol.intrinsic_covariance()
     res = sol.residuals
     counts = np.cumsum([0] + [len(q) for q in obs.image_points])
-    per_view = np.array([rms(res[a:b]) for a, b in zip(counts[:-1], counts[1:], strict=True)])
+    per_view = np.array([rms(res[a:b]) for a, b in itertools.pairwise(counts)])
     return CalibrationResult(
         method=method,
         camera=camera,

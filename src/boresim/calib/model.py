@@ -14,6 +14,7 @@ covariance is σ²(JᵀJ)⁻¹ (the Cramér–Rao bound when evaluated at the tr
 from __future__ import annotations
 
 import logging
+from collections.abc import Sequence
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -187,9 +188,7 @@ def project_with_jacobian(
     z = P[:, 2]
     xy = P[:, :2] / z[:, None]
     xyd = distort_normalized(xy, dist)
-    uv = np.stack(
-        [fx * xyd[:, 0] + skew * xyd[:, 1] + intr[2], fy * xyd[:, 1] + intr[3]], axis=1
-    )
+    uv = np.stack([fx * xyd[:, 0] + skew * xyd[:, 1] + intr[2], fy * xyd[:, 1] + intr[3]], axis=1)
     if not want_jac:
         return uv, None, None
     n = len(X)
@@ -353,8 +352,9 @@ def bundle_adjust(
     dof = int(r.size - len(x0))
     sigma2 = float(r @ r) / dof if dof > 0 else float("nan")
     cov = covariance_from_jacobian(J, sigma2)
-    log.debug("bundle: %d params, %d residuals, cost %.3g, %s", len(x0), r.size, res.cost,
-              res.message)
+    log.debug(
+        "bundle: %d params, %d residuals, cost %.3g, %s", len(x0), r.size, res.cost, res.message
+    )
     return BundleSolution(
         intrinsics=intr,
         poses=poses,
@@ -401,7 +401,7 @@ def crlb(
 
 
 def reprojection_residuals(
-    camera: CameraModel, obs: Observations, T_cam_target: list[ArrayLike]
+    camera: CameraModel, obs: Observations, T_cam_target: Sequence[ArrayLike]
 ) -> list[Array]:
     """Per view (N_i, 2) predicted − observed pixels."""
     from boresim.transforms import apply

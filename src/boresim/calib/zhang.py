@@ -159,9 +159,7 @@ def extrinsics_from_homography(K: Array, H: Array) -> Array:
     return make_T(R, t)
 
 
-def radial_linear(
-    obs: Observations, K: Array, poses: list[Array]
-) -> tuple[float, float]:
+def radial_linear(obs: Observations, K: Array, poses: list[Array]) -> tuple[float, float]:
     """k1, k2 by linear least squares on the ideal projections (Zhang §3.3, Eq. 13)."""
     rows, rhs = [], []
     for X, q, T in zip(obs.object_points, obs.image_points, poses, strict=True):
@@ -204,8 +202,10 @@ def calibrate_zhang(
         )
     if not obs.is_planar:
         return CalibrationFailure("zhang", "target points are not planar (z != 0)", obs)
-    Hs = [homography_dlt(X[:, :2], q) for X, q in zip(obs.object_points, obs.image_points,
-                                                      strict=True)]
+    Hs = [
+        homography_dlt(X[:, :2], q)
+        for X, q in zip(obs.object_points, obs.image_points, strict=True)
+    ]
     spread = normal_spread_deg(Hs, obs.image_size)
     if spread < min_normal_spread_deg:
         return CalibrationFailure(
@@ -220,8 +220,9 @@ def calibrate_zhang(
     poses = [extrinsics_from_homography(K, H) for H in Hs]
     free = flags.free_mask()
     k1, k2 = radial_linear(obs, K, poses) if free[5] else (0.0, 0.0)
-    intr0 = np.array([K[0, 0], K[1, 1], K[0, 2], K[1, 2], K[0, 1], k1,
-                      k2 if free[6] else 0.0, 0.0, 0.0, 0.0])
+    intr0 = np.array(
+        [K[0, 0], K[1, 1], K[0, 2], K[1, 2], K[0, 1], k1, k2 if free[6] else 0.0, 0.0, 0.0, 0.0]
+    )
     if flags.fix_skew:
         intr0[4] = 0.0
     info = {"closed_form": intr0.tolist(), "normal_spread_deg": spread}

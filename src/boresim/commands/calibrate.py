@@ -1,15 +1,235 @@
-"""`boresim calibrate` (not implemented yet)."""
+"""``boresim calibrate camera|laser|projector``: calibration from a dataset or real images.
+
+``boresim calibrate camera DATASET [--method zhang|tsai|opencv|all] -o RESULT.json``
+detects the checkerboard corners (or takes them from the truth), calibrates, prints a table
+(with the truth and errors when the dataset is synthetic), writes RESULT.json atomically and
+an OpenCV FileStorage YAML next to it. Nothing heavy is imported at module level.
+"""
 
 from __future__ import annotations
 
 import argparse
+import sys
+from typing import Any
+
+_INTR_ROWS = ("fx", "fy", "cx", "cy", "skew", "k1", "k2", "p1", "p2", "k3")
+
+
+def _board(text: str) -> tuple[int, int]:
+    try:
+        nx, ny = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(
+            f"board must be NXxNY inner corners, not {text!r}"
+        ) from None
+    if nx < 2 or ny < 2:
+        raise argparse.ArgumentTypeError("a board needs at least 2x2 inner corners")
+    return nx, ny
+
+
+def _point(text: str) -> tuple[float, float]:
+    try:
+        cx, cy = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected CX,CY in pixels, not {text!r}") from None
+    return cx, cy
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("args", nargs="*")
+    sub = p.add_subparsers(dest="target", metavar="TARGET")
+    cam = sub.add_parser(
+        "camera",
+        help="camera intrinsics from checkerboard views",
+        description="Camera intrinsics from checkerboard views.",
+    )
+    cam.add_argument("dataset", help="dataset folder, or a folder of images with --board")
+    cam.add_argument("--method", choices=("zhang", "tsai", "opencv", "all"), default="zhang")
+    cam.add_argument("-o", "--output", required=True, help="RESULT.json (written atomically)")
+    cam.add_argument("--yaml", help="OpenCV FileStorage YAML (default: next to RESULT.json)")
+    cam.add_argument("--board", type=_board, help="inner corners NXxNY (e.g. 10x7)")
+    cam.add_argument("--square-mm", type=float, help="square side in mm")
+    cam.add_argument(
+        "--corners",
+        choices=("detect", "truth"),
+        default="detect",
+        help="detect corners in the images, or take the dataset's truth",
+    )
+    cam.add_argument("--estimate-k3", action="store_true", help="estimate k3 (default fixed 0)")
+    cam.add_argument("--fix-tangential", action="store_true", help="fix p1 = p2 = 0")
+    cam.add_argument("--estimate-skew", action="store_true", help="estimate skew (Zhang only)")
+    cam.add_argument(
+        "--principal-point", type=_point, help="CX,CY given to Tsai (default: the image centre)"
+    )
+    cam.add_argument(
+        "--holdout",
+        type=int,
+        default=None,
+        metavar="INDEX",
+        help="seed 1 protocol: leave view INDEX out (-1: the last) and check on it",
+    )
+    cam.add_argument(
+        "--timeout-s",
+        type=float,
+        default=20.0,
+        help="per-image guard of the corner detector (0: no guard)",
+    )
+    cam.set_defaults(_calibrate="camera")
+    for name, what in (("laser", "laser light plane(s)"), ("projector", "projector")):
+        sp = sub.add_parser(name, help=f"{what} (not implemented yet)")
+        sp.add_argument("args", nargs="*")
+        sp.set_defaults(_calibrate=name)
 
 
 def run(args: argparse.Namespace) -> int:
     from boresim.cli import UsageError
 
-    raise UsageError("'calibrate' is not implemented yet")
+    target = getattr(args, "_calibrate", None)
+    if target is None:
+        raise UsageError("say what to calibrate: camera, laser or projector")
+    if target != "camera":
+        raise UsageError(f"'calibrate {target}' is not implemented yet")
+    return _run_camera(args)
+
+
+def _run_camera(args: argparse.Namespace) -> int:
+    from pathlib import Path
+
+    from boresim.calib import CalibrationFlags, calibrate_camera, calibrate_with_holdout, evaluate
+    from boresim.calib.io import InputError, load_observations
+    from boresim.calib.result import CalibrationResult, write_json_atomic, write_opencv_yaml
+    from boresim.cli import StageFailure, UsageError
+
+    if (args.board is None) != (args.square_mm is None):
+        raise UsageError("--board and --square-mm go together")
+    if args.square_mm is not None and args.square_mm <= 0:
+        raise UsageError("--square-mm must be positive")
+    try:
+        loaded = load_observations(
+            args.dataset,
+            board=args.board,
+            square_mm=args.square_mm,
+            corners=args.corners,
+            timeout_s=args.timeout_s or None,
+        )
+    except InputError as err:
+        raise UsageError(str(err)) from None
+    obs = loaded.observations
+    flags = CalibrationFlags(
+        fix_skew=not args.estimate_skew,
+        fix_k3=not args.estimate_k3,
+        fix_tangential=args.fix_tangential,
+    )
+    methods = ["zhang", "tsai", "opencv"] if args.method == "all" else [args.method]
+    results: dict[str, Any] = {}
+    evals: dict[str, Any] = {}
+    for m in methods:
+        opts = {"principal_point": args.principal_point} if m == "tsai" else {}
+
+        def cal(o: Any, m: str = m, opts: dict[str, Any] = opts) -> Any:
+            return calibrate_camera(o, m, flags, **opts)
+
+        if args.holdout is not None and obs.n_views > 1:
+            res, held = calibrate_with_holdout(obs, cal, args.holdout)
+        else:
+            res, held = cal(obs), None
+        results[m] = res
+        if isinstance(res, CalibrationResult) and loaded.truth_camera is not None:
+            idx = [obs.view_ids.index(v) for v in res.observations.view_ids]
+            poses = [loaded.truth_poses[i] for i in idx] if loaded.truth_poses else None
+            evals[m] = evaluate(loaded.truth_camera, res, holdout=held, truth_poses=poses)
+        elif isinstance(res, CalibrationResult) and held is not None:
+            from boresim.calib.evaluate import solve_pose
+            from boresim.calib.model import rms
+
+            r = solve_pose(res.camera, held.object_points[0], held.image_points[0])[1]
+            res.info["holdout_rms_px"] = rms(r)
+            res.info["holdout_view"] = held.view_ids[0]
+
+    out = Path(args.output)
+    payload = {
+        "command": " ".join(["boresim", *sys.argv[1:]]),
+        "input": str(args.dataset),
+        "frames": [f.__dict__ for f in loaded.frames],
+        "results": {m: r.to_dict() for m, r in results.items()},
+        "evaluation": {m: e.to_dict() for m, e in evals.items()},
+    }
+    write_json_atomic(out, payload)
+    written = [str(out)]
+    for m, r in results.items():
+        if r:
+            y = (
+                Path(args.yaml)
+                if args.yaml and len(methods) == 1
+                else (
+                    out.with_suffix(".yaml") if len(methods) == 1 else out.with_suffix(f".{m}.yaml")
+                )
+            )
+            written.append(str(write_opencv_yaml(y, r)))
+    _print(loaded, results, evals, written)
+    failed = [f"{m}: {r.reason}" for m, r in results.items() if not r]
+    if failed:
+        raise StageFailure("; ".join(failed))
+    return 0
+
+
+def _print(loaded: Any, results: dict[str, Any], evals: dict[str, Any], written: list[str]) -> None:
+    from rich.console import Console
+    from rich.table import Table
+
+    con = Console()
+    frames = loaded.frames
+    n_ok = sum(f.ok for f in frames)
+    con.print(f"boards found in {n_ok}/{len(frames)} images")
+    for f in frames:
+        if not f.ok:
+            con.print(f"  [yellow]{f.view_id}[/]: {f.reason}")
+    errs = [f.truth_rms_px for f in frames if f.truth_rms_px is not None]
+    if errs:
+        con.print(f"detected vs true corners: RMS {max(errs):.3f} px (worst image)")
+    ok = {m: r for m, r in results.items() if r}
+    if ok:
+        truth = loaded.truth_camera
+        t = Table(title="camera calibration (value ± std)")
+        t.add_column("param")
+        for m in ok:
+            t.add_column(m, justify="right")
+        if truth is not None:
+            t.add_column("truth", justify="right")
+            for m in ok:
+                t.add_column(f"{m} error", justify="right")
+        from boresim.calib.model import intrinsics_vector
+
+        tv = intrinsics_vector(truth) if truth is not None else None
+        for i, n in enumerate(_INTR_ROWS):
+            if not any(r.free[i] for r in ok.values()) and (tv is None or tv[i] == 0):
+                continue
+            prec = 3 if i < 5 else 5
+            row = [n]
+            for r in ok.values():
+                v = intrinsics_vector(r.camera)[i]
+                row.append(f"{v:.{prec}f} ± {r.std[i]:.{prec}f}" if r.free[i] else f"{v:.{prec}f}")
+            if tv is not None:
+                row.append(f"{tv[i]:.{prec}f}")
+                for m in ok:
+                    e = evals[m].params[n]
+                    rel = f" ({100 * e.rel_error:.3f}%)" if i < 4 else ""
+                    row.append(f"{e.abs_error:+.{prec}f}{rel}")
+            t.add_row(*row)
+        row = ["RMS px", *[f"{r.rms_px:.4f}" for r in ok.values()]]
+        if tv is not None:
+            row += [f"{next(iter(evals.values())).truth_rms_px:.4f}"] + [""] * len(ok)
+        t.add_row(*row)
+        if any(e.holdout_rms_px is not None for e in evals.values()):
+            row = [
+                "hold-out RMS px",
+                *[f"{evals[m].holdout_rms_px:.4f}" if m in evals else "" for m in ok],
+            ]
+            t.add_row(*row, *([""] * (len(ok) + 1)) if tv is not None else ())
+        con.print(t)
+        for m, r in ok.items():
+            for note in r.notes:
+                con.print(f"  {m}: {note}")
+    for m, r in results.items():
+        if not r:
+            con.print(f"[red]{m} failed[/]: {r.reason}")
+    con.print("wrote " + ", ".join(written))

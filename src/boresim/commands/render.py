@@ -1,15 +1,56 @@
-"""`boresim render` (not implemented yet)."""
+"""`boresim render SCENE.toml -o DIR [--set ...]`: render a dataset (images + truth)."""
 
 from __future__ import annotations
 
 import argparse
+import sys
+
+from boresim.commands import add_scene_arguments
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("args", nargs="*")
+    add_scene_arguments(p)
+    p.add_argument("-o", "--out", required=True, help="output dataset directory")
+    p.add_argument(
+        "--no-geometry",
+        action="store_true",
+        help="do not build CAD geometry (checkerboards use built-in exact meshes)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
-    from boresim.cli import UsageError
+    from boresim.cli import StageFailure
+    from boresim.render.pipeline import render_dataset
+    from boresim.scene import load_scene
 
-    raise UsageError("'render' is not implemented yet")
+    scene = load_scene(args.scene, args.overrides)
+    geometry = None
+    needs_geometry = scene.part is not None or scene.projector is not None
+    if needs_geometry and not args.no_geometry:
+        try:
+            from boresim.geometry import build  # type: ignore[attr-defined]
+        except ImportError:
+            build = None
+        if build is not None:
+            geometry = build(scene)
+    try:
+        if sys.stderr.isatty():
+            from rich.progress import Progress
+
+            with Progress(transient=False) as bar:
+                task = bar.add_task("rendering", total=None)
+
+                def progress(done: int, total: int, frame_id: str, status: str) -> None:
+                    bar.update(task, completed=done, total=total,
+                               description=f"{status} {frame_id}")
+
+                report = render_dataset(scene, args.out, geometry=geometry, progress=progress)
+        else:
+            report = render_dataset(scene, args.out, geometry=geometry)
+    except (ValueError, RuntimeError) as err:
+        raise StageFailure(str(err)) from err
+    print(
+        f"{args.out}: {len(report.rendered)} frames rendered, {len(report.skipped)} already "
+        f"complete (variant {report.variant})"
+    )
+    return 0

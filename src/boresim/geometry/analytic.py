@@ -17,6 +17,7 @@ Conventions fixed here (docs/geometry.md):
 
 from __future__ import annotations
 
+import itertools
 import math
 from typing import Any
 
@@ -117,7 +118,7 @@ def section_features(cyl: CalibrationCylinder, index: int) -> list[dict[str, Any
     return out
 
 
-def cut_area_or_volume(feature: dict[str, Any]) -> float:
+def feature_removed_volume_mm3(feature: dict[str, Any]) -> float:
     """Volume (mm³) of material a step/groove feature removes (annular sector prism)."""
     R = feature["floor_radius_mm"] - feature["depth_mm"]
     r1 = feature["floor_radius_mm"]
@@ -145,7 +146,7 @@ def cylinder_features(cyl: CalibrationCylinder) -> dict[str, Any]:
                 "feature_ids": [f["id"] for f in feats],
             }
         )
-    removed = sum(cut_area_or_volume(f) for f in features if f["kind"] != "land")
+    removed = sum(feature_removed_volume_mm3(f) for f in features if f["kind"] != "land")
     volume = math.pi * (Ro * Ro - R * R) * L - removed
     return {
         "kind": cyl.kind,
@@ -227,16 +228,19 @@ def rifled_cavity_volume_mm3(bore: RifledBore) -> float:
         zs, gs = bore.wear.z_mm, bore.wear.diameter_growth_mm
         breaks |= {z for z in zs if 0.0 < z < L}
         level = 2.0 * bore.groove_depth_mm
-        for (z0, g0), (z1, g1) in zip(zip(zs, gs, strict=True), zip(zs[1:], gs[1:], strict=True),
-                                      strict=False):
+        for (z0, g0), (z1, g1) in zip(
+            zip(zs, gs, strict=True), zip(zs[1:], gs[1:], strict=True), strict=False
+        ):
             if (g0 - level) * (g1 - level) < 0:
                 zc = z0 + (level - g0) * (z1 - z0) / (g1 - g0)
                 if 0.0 < zc < L:
                     breaks.add(zc)
     pts = sorted(breaks)
     total = 0.0
-    for a, b in zip(pts, pts[1:], strict=False):
-        fa, fm, fb = (_removed_area(bore, float(wear_radius_mm(bore, z))) for z in (a, 0.5 * (a + b), b))
+    for a, b in itertools.pairwise(pts):
+        fa, fm, fb = (
+            _removed_area(bore, float(wear_radius_mm(bore, z))) for z in (a, 0.5 * (a + b), b)
+        )
         total += (b - a) / 6.0 * (fa + 4.0 * fm + fb)
     return total
 

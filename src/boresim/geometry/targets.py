@@ -101,8 +101,10 @@ def step_target_truth(t: StepTarget) -> dict[str, Any]:
                 "step": k,
                 "points_mm": pts[k].tolist(),
                 "direction": [1.0, 0.0, 0.0],
-                "plane": {"point_mm": [0.0, k * t.step_depth_mm, lay["z"][k]],
-                          "normal": [0.0, 0.0, -1.0]},
+                "plane": {
+                    "point_mm": [0.0, k * t.step_depth_mm, lay["z"][k]],
+                    "normal": [0.0, 0.0, -1.0],
+                },
                 "face_x_mm": list(lay["x"]),
                 "face_y_mm": list(lay["y"][k]),
             }

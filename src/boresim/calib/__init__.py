@@ -1,0 +1,63 @@
+"""Calibration from observations (DESIGN.md §7). Never imports ``render`` or mitsuba.
+
+Camera calibration:
+
+- :func:`calibrate_zhang` — Zhang's planar method (closed form + LM, 5-parameter Brown).
+- :func:`calibrate_tsai` — Tsai's two-step RAC method (seed 1 Eqs. 1–4).
+- :func:`calibrate_opencv` — ``cv2.calibrateCamera``, the peer reference.
+- :func:`evaluate` — errors against the true camera; seed 1 Table 1 and hold-out check.
+
+Each returns a :class:`CalibrationResult` or a falsy :class:`CalibrationFailure`.
+"""
+
+from __future__ import annotations
+
+from typing import Any
+
+from boresim.calib.evaluate import Evaluation, calibrate_with_holdout, evaluate, solve_pose
+from boresim.calib.model import INTRINSIC_NAMES, CalibrationFlags, crlb
+from boresim.calib.observations import Observations, board_points, synthesize
+from boresim.calib.opencv_ref import calibrate_opencv
+from boresim.calib.result import Calibration, CalibrationFailure, CalibrationResult
+from boresim.calib.tsai import calibrate_tsai
+from boresim.calib.zhang import calibrate_zhang
+
+METHODS = ("zhang", "tsai", "opencv")
+
+
+def calibrate_camera(
+    obs: Observations,
+    method: str = "zhang",
+    flags: CalibrationFlags | None = None,
+    **options: Any,
+) -> Calibration:
+    """Dispatch to one method by name; ``options`` go to Tsai (``principal_point``, ...)."""
+    if method == "zhang":
+        return calibrate_zhang(obs, flags)
+    if method == "opencv":
+        return calibrate_opencv(obs, flags)
+    if method == "tsai":
+        return calibrate_tsai(obs, **options)
+    return CalibrationFailure(method, f"unknown method {method!r} (one of {', '.join(METHODS)})")
+
+
+__all__ = [
+    "INTRINSIC_NAMES",
+    "METHODS",
+    "Calibration",
+    "CalibrationFailure",
+    "CalibrationFlags",
+    "CalibrationResult",
+    "Evaluation",
+    "Observations",
+    "board_points",
+    "calibrate_camera",
+    "calibrate_opencv",
+    "calibrate_tsai",
+    "calibrate_with_holdout",
+    "calibrate_zhang",
+    "crlb",
+    "evaluate",
+    "solve_pose",
+    "synthesize",
+]

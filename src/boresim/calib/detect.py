@@ -1,0 +1,215 @@
+"""Checkerboard corner detection on camera images (16-bit or 8-bit), sub-pixel.
+
+Robustness measures, each against a measured failure:
+
+- **Contrast stretch.** A weakly lit 16-bit image (a few hundred DN of a 4095 range) is
+  mapped by its 0.5–99.5 percentiles to 0..1 before anything else; OpenCV's detector works on
+  8 bits and sees a black image otherwise.
+- **Fast rejection first.** ``findChessboardCorners`` with ``CALIB_CB_FAST_CHECK`` returns
+  in milliseconds when no board is present; without it the detector can search dark noisy
+  images for minutes (issue 4). The full search then runs only when the fast check passes,
+  and ``findChessboardCornersSB`` is the fallback.
+- **Wall-clock guard.** :func:`detect_corners_guarded` runs the search in a worker process
+  and abandons it (terminating the worker) after ``timeout_s``: a frame is then reported as
+  not found, never hangs a calibration.
+- **Sub-pixel on the float image.** ``cornerSubPix`` refines on the stretched float32 image,
+  not the 8-bit copy, with a window scaled to the corner spacing.
+- **Orientation.** OpenCV may list the corners from either end (180° apart). The target frame
+  convention (docs/decisions.md §2: square (−1, −1) before inner corner 0 is dark) fixes it
+  whenever ``nx + ny`` is odd; for even ``nx + ny`` the board is symmetric and the result says
+  ``orientation_ambiguous``.
+"""
+
+from __future__ import annotations
+
+import logging
+import time
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import NDArray
+
+from boresim.calib import tolerances as tol
+
+Array = NDArray[np.float64]
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class CornerDetection:
+    """Corners found in one image.
+
+    Attributes
+    ----------
+    corners_px : (nx*ny, 2) float64 — sub-pixel corners, OpenCV order (x fastest), (0, 0) =
+        centre of the top-left pixel.
+    inner_corners : (nx, ny).
+    detector : "classic" | "sb". time_s : wall time of detection + refinement.
+    orientation_ambiguous : the board is 180° symmetric (nx + ny even).
+    """
+
+    corners_px: Array
+    inner_corners: tuple[int, int]
+    detector: str
+    time_s: float
+    orientation_ambiguous: bool = False
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def __bool__(self) -> bool:
+        return True
+
+
+@dataclass
+class DetectionFailure:
+    """No board found (or the search timed out). Falsy; ``reason`` in one line."""
+
+    reason: str
+    time_s: float = 0.0
+
+    def __bool__(self) -> bool:
+        return False
+
+
+Detection = CornerDetection | DetectionFailure
+
+
+def stretch(image: NDArray[Any]) -> NDArray[np.float32]:
+    """(H, W) image of any integer or float dtype → float32 in [0, 1] by percentile stretch."""
+    img = np.asarray(image, dtype=np.float32)
+    if img.ndim == 3:
+        img = img.mean(axis=2)
+    lo, hi = np.percentile(img, tol.STRETCH_PERCENTILES)
+    if not hi > lo:
+        return np.zeros(img.shape, dtype=np.float32)
+    out: NDArray[np.float32] = np.clip((img - lo) / (hi - lo), 0.0, 1.0).astype(np.float32)
+    return out
+
+
+def _fix_orientation(f: NDArray[np.float32], c: Array, nx: int, ny: int) -> tuple[Array, bool]:
+    """Reverse the corner list when the square before corner 0 is bright (see module doc)."""
+    if (nx + ny) % 2 == 0:
+        return c, True
+    g = c.reshape(ny, nx, 2)
+    ex = g[0, 1] - g[0, 0]
+    ey = g[1, 0] - g[0, 0]
+
+    def sample(p: Array) -> float:
+        x = round(float(np.clip(p[0], 0, f.shape[1] - 1)))
+        y = round(float(np.clip(p[1], 0, f.shape[0] - 1)))
+        return float(f[y, x])
+
+    dark = sample(g[0, 0] - 0.5 * ex - 0.5 * ey)  # square (-1, -1): dark by convention
+    light = sample(g[0, 0] + 0.5 * ex - 0.5 * ey)  # square (0, -1): light
+    if dark > light:
+        return c[::-1].copy(), False
+    return c, False
+
+
+def detect_corners(
+    image: NDArray[Any],
+    inner_corners: tuple[int, int],
+    *,
+    try_sb: bool = True,
+) -> Detection:
+    """Find the inner corners of a checkerboard in one image.
+
+    Parameters
+    ----------
+    image : (H, W) uint16/uint8/float — digital numbers as the sensor gives them.
+    inner_corners : (nx, ny) inner corners per row and per column.
+    try_sb : fall back to ``findChessboardCornersSB`` when the classic detector fails.
+    """
+    import cv2
+
+    t0 = time.perf_counter()
+    nx, ny = int(inner_corners[0]), int(inner_corners[1])
+    f = stretch(image)
+    u8 = np.round(f * 255.0).astype(np.uint8)
+    pattern = (nx, ny)
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    found, corners = cv2.findChessboardCorners(u8, pattern, flags=flags | cv2.CALIB_CB_FAST_CHECK)
+    detector = "classic"
+    if found:
+        found, corners = cv2.findChessboardCorners(u8, pattern, flags=flags)
+    if not found and try_sb:
+        found, corners = cv2.findChessboardCornersSB(
+            u8, pattern, flags=cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE
+        )
+        detector = "sb"
+    if not found or corners is None or len(corners) != nx * ny:
+        return DetectionFailure(f"board {nx}x{ny} not found", time_s=time.perf_counter() - t0)
+    c = np.asarray(corners, dtype=np.float32).reshape(-1, 1, 2)
+    g = c.reshape(ny, nx, 2).astype(np.float64)
+    spacing = min(
+        float(np.min(np.linalg.norm(np.diff(g, axis=1), axis=2))) if nx > 1 else np.inf,
+        float(np.min(np.linalg.norm(np.diff(g, axis=0), axis=2))) if ny > 1 else np.inf,
+    )
+    half = int(np.clip(tol.SUBPIX_WIN_FRACTION * spacing, tol.SUBPIX_WIN_MIN, tol.SUBPIX_WIN_MAX))
+    crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, tol.SUBPIX_MAX_ITER, tol.SUBPIX_EPS_PX)
+    refined = cv2.cornerSubPix(f, c, (half, half), (-1, -1), crit)
+    out = np.asarray(refined, dtype=np.float64).reshape(-1, 2)
+    out, ambiguous = _fix_orientation(f, out, nx, ny)
+    return CornerDetection(
+        out,
+        (nx, ny),
+        detector,
+        time.perf_counter() - t0,
+        ambiguous,
+        {"subpix_half_window_px": half, "corner_spacing_px": spacing},
+    )
+
+
+class GuardedDetector:
+    """Runs :func:`detect_corners` in a worker process, abandoned after ``timeout_s``.
+
+    Use as a context manager; the worker is started on first use and replaced after a
+    timeout (the stuck one is terminated).
+    """
+
+    def __init__(self, timeout_s: float = tol.DETECT_TIMEOUT_S) -> None:
+        self.timeout_s = float(timeout_s)
+        self._pool: Any = None
+
+    def _ensure(self) -> Any:
+        if self._pool is None:
+            import multiprocessing as mp
+
+            self._pool = mp.get_context("spawn").Pool(1)
+        return self._pool
+
+    def __call__(self, image: NDArray[Any], inner_corners: tuple[int, int]) -> Detection:
+        import multiprocessing as mp
+
+        pool = self._ensure()
+        t0 = time.perf_counter()
+        job = pool.apply_async(detect_corners, (np.asarray(image), tuple(inner_corners)))
+        try:
+            det: Detection = job.get(timeout=self.timeout_s)
+            return det
+        except mp.TimeoutError:
+            log.warning("corner detection timed out after %.1f s", self.timeout_s)
+            self.close()
+            return DetectionFailure(
+                f"detection timed out after {self.timeout_s:g} s", time.perf_counter() - t0
+            )
+
+    def close(self) -> None:
+        if self._pool is not None:
+            self._pool.terminate()
+            self._pool.join()
+            self._pool = None
+
+    def __enter__(self) -> GuardedDetector:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def detect_corners_guarded(
+    image: NDArray[Any], inner_corners: tuple[int, int], timeout_s: float = tol.DETECT_TIMEOUT_S
+) -> Detection:
+    """:func:`detect_corners` with a wall-clock guard (one-off worker process)."""
+    with GuardedDetector(timeout_s) as det:
+        return det(image, inner_corners)

@@ -1,0 +1,303 @@
+"""Checkerboard frames: one per ``trajectory.target_poses`` entry (T_cam_target).
+
+The board (``scene.target``, a :class:`~boresim.scene.Checkerboard`) is rendered as two
+exact diffuse meshes, light and dark, built here from the board parameters (or taken from
+``geometry.meshes["target_light"/"target_dark"]`` when a geometry is given; both in the
+target frame, mm). Square ``(i, j)``, ``i < nx``, ``j < ny``, covers
+``x ∈ [(i−1)·s, i·s]``, ``y ∈ [(j−1)·s, j·s]`` in the target frame, so inner corner 0 is
+the bottom-right corner of square (0, 0), which is dark; squares with ``i + j`` even are
+dark. The border is light.
+
+Light: one uniform constant environment emitter of radiance ``radiance_w_m2_sr``; a
+diffuse face of reflectance ρ then has radiance ρ·L. The integrator samples the BSDF only
+(cosine-weighted), which for a constant environment over an unoccluded plane is an exact,
+zero-variance estimator, so the render noise left is the anti-aliasing noise at edges.
+
+Truth is analytic (DESIGN.md §5): object points projected through the true camera model.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from dataclasses import dataclass, field
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import NDArray
+
+from boresim.camera import CameraModel
+from boresim.render.frames import FrameSpec, RenderedFrame
+from boresim.render.radiometry import WHITE_WAVELENGTH_NM, radiance_to_photons
+from boresim.scene import Checkerboard, Scene
+from boresim.transforms import apply
+
+log = logging.getLogger(__name__)
+
+KIND = "checkerboard"
+
+
+class TargetNotVisibleError(ValueError):
+    """A target pose shows no usable part of the board (out of view or behind the camera)."""
+
+
+# --------------------------------------------------------------------------- truth
+
+
+def object_points_mm(board: Checkerboard) -> NDArray[np.float64]:
+    """Inner corners in the target frame, ``(N, 3)`` float64, mm; x varies fastest
+    (OpenCV ``findChessboardCorners`` order for ``patternSize = inner_corners``)."""
+    nx, ny = board.inner_corners
+    x, y = np.meshgrid(np.arange(nx, dtype=np.float64), np.arange(ny, dtype=np.float64))
+    s = board.square_mm
+    return np.stack([x.ravel() * s, y.ravel() * s, np.zeros(nx * ny)], axis=-1)
+
+
+def board_outline_mm(board: Checkerboard) -> NDArray[np.float64]:
+    """The four corners of the board face (border included), ``(4, 3)``, target frame."""
+    nx, ny = board.squares
+    s, b = board.square_mm, board.border_mm
+    x0, x1 = -s - b, (nx - 1) * s + b
+    y0, y1 = -s - b, (ny - 1) * s + b
+    return np.array([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]])
+
+
+def visible_mask(
+    model: CameraModel, p_cam: NDArray[np.float64], margin_px: float = 0.0
+) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
+    """Project camera-frame points; a point is visible when it is in front of the camera,
+    inside the image (shrunk by ``margin_px``) and its projection maps back to its own ray
+    (outside the monotonic region of the distortion a far point can fold into the image).
+
+    Returns
+    -------
+    q_px : (N, 2) float64 — projections (NaN behind the camera).
+    visible : (N,) bool.
+    """
+    q = model.project(p_cam)
+    w, h = model.image_size
+    with np.errstate(invalid="ignore"):
+        inside = (
+            (p_cam[:, 2] > 0)
+            & (q[:, 0] >= -0.5 + margin_px)
+            & (q[:, 0] <= w - 0.5 - margin_px)
+            & (q[:, 1] >= -0.5 + margin_px)
+            & (q[:, 1] <= h - 0.5 - margin_px)
+        )
+    ok = inside.copy()
+    if ok.any():
+        d = model.rays(q[ok])
+        p = p_cam[ok] / np.linalg.norm(p_cam[ok], axis=1, keepdims=True)
+        ok[ok] = np.sum(d * p, axis=1) > math.cos(1e-6)
+    return q, ok
+
+
+def checkerboard_truth(
+    board: Checkerboard, model: CameraModel, T_cam_target: NDArray[np.float64]
+) -> dict[str, NDArray[Any]]:
+    """Analytic truth of one checkerboard frame.
+
+    Returns
+    -------
+    dict with
+        ``corners_px`` (N, 2) float64 — projected inner corners, px (NaN behind the camera);
+        ``object_points_mm`` (N, 3) float64 — the same corners in the target frame;
+        ``visible`` (N,) bool — corner in view (see :func:`visible_mask`);
+        ``T_cam_target`` (4, 4) float64;
+        ``inner_corners`` (2,) int64 — (nx−1, ny−1).
+    """
+    obj = object_points_mm(board)
+    q, vis = visible_mask(model, apply(T_cam_target, obj))
+    return {
+        "corners_px": q,
+        "object_points_mm": obj,
+        "visible": vis,
+        "T_cam_target": np.asarray(T_cam_target, dtype=np.float64),
+        "inner_corners": np.asarray(board.inner_corners, dtype=np.int64),
+    }
+
+
+# --------------------------------------------------------------------------- meshes
+
+
+def _quads(rects: list[tuple[float, float, float, float]]) -> tuple[NDArray[np.float64],
+                                                                     NDArray[np.int64]]:
+    V, F = [], []
+    for k, (x0, y0, x1, y1) in enumerate(rects):
+        V += [[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]]
+        b = 4 * k
+        F += [[b, b + 1, b + 2], [b, b + 2, b + 3]]
+    return np.asarray(V, dtype=np.float64), np.asarray(F, dtype=np.int64)
+
+
+def board_meshes(board: Checkerboard) -> dict[str, tuple[NDArray[np.float64], NDArray[np.int64]]]:
+    """Exact light and dark meshes of the printed face in the target frame (mm).
+
+    Returns ``{"target_light": (V, F), "target_dark": (V, F)}`` with ``V`` (n, 3) float64
+    and ``F`` (m, 3) int64 triangles. The border is part of the light mesh.
+    """
+    nx, ny = board.squares
+    s, b = board.square_mm, board.border_mm
+    light, dark = [], []
+    for j in range(ny):
+        for i in range(nx):
+            r = ((i - 1) * s, (j - 1) * s, i * s, j * s)
+            (dark if (i + j) % 2 == 0 else light).append(r)
+    if b > 0:
+        x0, y0, x1, y1 = -s, -s, (nx - 1) * s, (ny - 1) * s
+        light += [
+            (x0 - b, y0 - b, x1 + b, y0),
+            (x0 - b, y1, x1 + b, y1 + b),
+            (x0 - b, y0, x0, y1),
+            (x1, y0, x1 + b, y1),
+        ]
+    return {"target_light": _quads(light), "target_dark": _quads(dark)}
+
+
+def mitsuba_mesh(mi: Any, name: str, V: NDArray[np.float64], F: NDArray[np.int64],
+                 bsdf: dict[str, Any]) -> Any:
+    """A Mitsuba mesh from vertex and face arrays (vertices already in world mm)."""
+    import drjit as dr
+
+    props = mi.Properties()
+    props["bsdf"] = mi.load_dict(bsdf)
+    mesh = mi.Mesh(name, len(V), len(F), props=props)
+    params = mi.traverse(mesh)
+    params["vertex_positions"] = dr.ravel(mi.Point3f(np.ascontiguousarray(V.T, np.float32)))
+    params["faces"] = dr.ravel(mi.Vector3u(np.ascontiguousarray(F.T, np.uint32)))
+    params.update()
+    return mesh
+
+
+def diffuse(reflectance: float) -> dict[str, Any]:
+    return {
+        "type": "twosided",
+        "bsdf": {"type": "diffuse", "reflectance": {"type": "uniform", "value": reflectance}},
+    }
+
+
+def sampler_for(spp: int) -> str:
+    """The sampler for edge anti-aliasing. Measured on corner patches (640×480, corner shift
+    RMS vs an analytic image, 16/64/256 spp): stratified 0.037/0.012/0.004 px, multijitter
+    0.019/0.010/0.004, ldsampler 0.023/0.0075/0.003, orthogonal 0.017/0.006/0.003 (2.5x
+    slower). ``multijitter`` takes any ``spp``."""
+    return "multijitter"
+
+
+# --------------------------------------------------------------------------- source
+
+
+@dataclass
+class CheckerboardSource:
+    """Frame source for checkerboard calibration images.
+
+    Parameters
+    ----------
+    geometry : optional ``boresim.geometry.Geometry``; its ``target_light``/``target_dark``
+        meshes (target frame, mm) are used instead of the built-in exact meshes.
+    radiance_w_m2_sr : radiance of the uniform environment light, W·m⁻²·sr⁻¹. The default
+        puts a light square of the default camera (f/8, 10 ms) near 70 % of full well.
+    reflectance_light, reflectance_dark : diffuse reflectances of the print.
+    wavelength_nm : photon energy used for the (white) light.
+    on_out_of_view : ``"error"``: :meth:`specs` raises :class:`TargetNotVisibleError` for a
+        pose showing no corner; ``"flag"``: the frame is rendered and flagged
+        (``target_in_view = false`` in frames.json).
+    """
+
+    geometry: Any = None
+    radiance_w_m2_sr: float = 5.0
+    reflectance_light: float = 0.85
+    reflectance_dark: float = 0.04
+    wavelength_nm: float = WHITE_WAVELENGTH_NM
+    on_out_of_view: Literal["error", "flag"] = "error"
+    kind: str = field(default=KIND, init=False)
+
+    def _board(self, scene: Scene) -> Checkerboard:
+        if not isinstance(scene.target, Checkerboard):
+            raise ValueError("checkerboard frames need scene.target of kind 'checkerboard'")
+        return scene.target
+
+    def specs(self, scene: Scene) -> list[FrameSpec]:
+        board = self._board(scene)
+        model = scene.camera.model()
+        out = []
+        for i, pose in enumerate(scene.trajectory.target_poses):
+            truth = checkerboard_truth(board, model, pose.matrix())
+            n_vis = int(truth["visible"].sum())
+            if n_vis == 0 and self.on_out_of_view == "error":
+                behind = bool(np.all(apply(pose.matrix(), board_outline_mm(board))[:, 2] <= 0))
+                why = "is behind the camera" if behind else "shows no corner in the image"
+                raise TargetNotVisibleError(
+                    f"trajectory.target_poses.{i}: the checkerboard {why} "
+                    f"(T_cam_target translation {list(pose.translation_mm)} mm)"
+                )
+            out.append(FrameSpec(id=f"{KIND}-{i:04d}", kind=KIND, params={"pose_index": i}))
+        return out
+
+    def scene_dict(self, scene: Scene, spec: FrameSpec, mi: Any) -> dict[str, Any]:
+        """The Mitsuba scene of one frame (world frame = camera frame, mm)."""
+        from boresim.render.camera import sensor_dict
+
+        board = self._board(scene)
+        T = scene.trajectory.target_poses[spec.params["pose_index"]].matrix()
+        if self.geometry is not None and "target_light" in getattr(self.geometry, "meshes", {}):
+            meshes = {
+                k: (np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64))
+                for k, m in self.geometry.meshes.items()
+                if k in ("target_light", "target_dark")
+            }
+        else:
+            meshes = board_meshes(board)
+        spp = int(spec.params.get("spp", scene.render.spp))
+        d: dict[str, Any] = {
+            "type": "scene",
+            "integrator": {"type": "direct", "emitter_samples": 0, "bsdf_samples": 1},
+            "sensor": sensor_dict(
+                scene.camera,
+                np.eye(4),
+                spp,
+                seed=int(spec.params.get("render_seed", 0)),
+                sampler=sampler_for(spp),
+            ),
+            "light": {
+                "type": "constant",
+                "radiance": {"type": "uniform", "value": float(self.radiance_w_m2_sr)},
+            },
+        }
+        for name, (V, F) in meshes.items():
+            rho = self.reflectance_light if name == "target_light" else self.reflectance_dark
+            d[name] = mitsuba_mesh(mi, name, apply(T, V), F, diffuse(rho))
+        return d
+
+    def render(self, scene: Scene, spec: FrameSpec, variant: str) -> RenderedFrame:
+        from boresim.render.variant import set_variant
+
+        mi = set_variant(variant)
+        board = self._board(scene)
+        pose = scene.trajectory.target_poses[spec.params["pose_index"]]
+        T = pose.matrix()
+        spp = int(spec.params.get("spp", scene.render.spp))
+        exposure_s = float(spec.params.get("exposure_s", scene.camera.exposure_s))
+        truth = checkerboard_truth(board, scene.camera.model(), T)
+        in_view = bool(truth["visible"].any())
+        if not in_view:
+            log.warning("%s: the checkerboard shows no corner in the image", spec.id)
+        mscene = mi.load_dict(self.scene_dict(scene, spec, mi))
+        radiance = np.array(mi.render(mscene, spp=spp), dtype=np.float64)
+        photons = radiance_to_photons(radiance, scene.camera, self.wavelength_nm, exposure_s)
+        meta = {
+            "kind": KIND,
+            "pattern": {
+                "inner_corners": list(board.inner_corners),
+                "square_mm": board.square_mm,
+            },
+            "T_cam_target": T.tolist(),
+            "exposure_s": exposure_s,
+            "spp": spp,
+            "target_in_view": in_view,
+            "corners_visible": int(truth["visible"].sum()),
+            "corners_total": len(truth["visible"]),
+            "light": {"kind": "constant", "radiance_w_m2_sr": self.radiance_w_m2_sr,
+                      "wavelength_nm": self.wavelength_nm},
+        }
+        return RenderedFrame(photons=photons, truth=truth, meta=meta)

@@ -1,0 +1,210 @@
+"""The render stage: frame sources → sensor model → dataset on disk (DESIGN.md §6).
+
+:func:`render` picks the sources for a scene (:func:`default_sources`), lists their frame
+specs, skips frames already complete on disk, renders each remaining frame (noise-free
+photons), applies the EMVA sensor model with a per-frame generator and writes image, truth
+and frames.json entry atomically through :class:`boresim.dataset.DatasetWriter`. An
+interrupted run leaves only complete frames; re-running resumes.
+
+Seeds: each frame gets a :class:`numpy.random.SeedSequence` from ``scene.seed`` and a hash of
+its id, split into the renderer's sampler seed and the sensor-noise generator, so a dataset
+is bit-for-bit reproducible and independent of the order or subset of frames rendered.
+
+Frames are rendered one after another in this process (one render per process, DESIGN.md
+§4); Dr.Jit uses all cores for each frame.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import importlib
+import logging
+import subprocess
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+import boresim
+from boresim.dataset import Dataset, DatasetWriter, camera_json, open_dataset
+from boresim.render.frames import FrameSource, FrameSpec
+from boresim.render.noise import apply_sensor_noise, noise_free_dn
+from boresim.scene import Checkerboard, Scene, scene_to_dict
+
+log = logging.getLogger(__name__)
+
+#: ``progress(done, total, frame_id, status)`` with status "rendered" or "skipped".
+ProgressCallback = Callable[[int, int, str, str], None]
+
+
+@dataclass
+class RenderReport:
+    """What one :func:`render_dataset` call did."""
+
+    rendered: list[str] = field(default_factory=list)
+    skipped: list[str] = field(default_factory=list)
+    variant: str = ""
+
+
+def frame_seeds(scene_seed: int, frame_id: str) -> tuple[int, np.random.Generator]:
+    """The sampler seed (uint32) and sensor-noise generator of one frame."""
+    digest = hashlib.sha256(frame_id.encode()).digest()
+    key = tuple(int.from_bytes(digest[i : i + 4], "little") for i in range(0, 16, 4))
+    ss = np.random.SeedSequence(entropy=int(scene_seed), spawn_key=key)
+    render_ss, noise_ss = ss.spawn(2)
+    render_seed = int(render_ss.generate_state(1, dtype=np.uint32)[0])
+    return render_seed, np.random.default_rng(noise_ss)
+
+
+def _optional_source(module: str, scene: Scene, geometry: Any) -> list[FrameSource]:
+    try:
+        mod = importlib.import_module(f"boresim.render.{module}")
+    except ModuleNotFoundError as err:
+        if err.name != f"boresim.render.{module}":
+            raise
+        log.warning("scene has %s frames but boresim.render.%s is not available", module, module)
+        return []
+    make = getattr(mod, "sources", None)
+    if make is not None:
+        return list(make(scene, geometry))
+    cls_name = f"{module.capitalize()}Source"
+    cls = getattr(mod, cls_name, None)
+    if cls is None:
+        log.warning("boresim.render.%s has neither sources() nor %s", module, cls_name)
+        return []
+    return [cls(geometry=geometry)]
+
+
+def default_sources(scene: Scene, geometry: Any = None) -> list[FrameSource]:
+    """The frame sources a scene calls for.
+
+    - ``target`` a checkerboard and ``trajectory.target_poses`` → checkerboard frames;
+    - ``part`` + ``probe`` + ``laser`` → stripe frames (``boresim.render.stripe``, if present);
+    - ``projector`` → fringe frames (``boresim.render.fringe``, if present).
+
+    An optional module provides ``sources(scene, geometry) -> list[FrameSource]`` or a class
+    ``StripeSource`` / ``FringeSource`` taking ``geometry=``.
+    """
+    from boresim.render.checkerboard import CheckerboardSource
+
+    out: list[FrameSource] = []
+    if isinstance(scene.target, Checkerboard) and scene.trajectory.target_poses:
+        out.append(CheckerboardSource(geometry=geometry))
+    if scene.part is not None and scene.probe is not None and scene.laser is not None:
+        out += _optional_source("stripe", scene, geometry)
+    if scene.projector is not None:
+        out += _optional_source("fringe", scene, geometry)
+    return out
+
+
+def git_sha() -> str | None:
+    """The commit of the boresim checkout, if it is one."""
+    here = Path(boresim.__file__).resolve().parent
+    try:
+        r = subprocess.run(
+            ["git", "-C", str(here), "rev-parse", "HEAD"],
+            capture_output=True, text=True, timeout=5, check=False,
+        )
+    except (OSError, subprocess.TimeoutExpired):
+        return None
+    return r.stdout.strip() or None if r.returncode == 0 else None
+
+
+def dataset_header(scene: Scene, variant: str) -> dict[str, Any]:
+    from boresim.render.variant import versions
+
+    return {
+        "units": {"length": "mm", "angle": "rad", "image": "px", "time": "s",
+                  "image_values": "DN (digital numbers)"},
+        "generator": {
+            "name": "boresim",
+            "version": boresim.__version__,
+            "git_sha": git_sha(),
+            **versions(variant),
+        },
+        "scene": scene_to_dict(scene),
+        "seed": scene.seed,
+    }
+
+
+def render_dataset(
+    scene: Scene,
+    out_dir: str | Path,
+    sources: Sequence[FrameSource] | None = None,
+    geometry: Any = None,
+    progress: ProgressCallback | None = None,
+    variant: str | None = None,
+) -> RenderReport:
+    """Render every frame of ``scene`` into ``out_dir`` (resuming), and report what was done.
+
+    Parameters
+    ----------
+    scene : the resolved scene.
+    out_dir : dataset folder (created; an existing dataset of the same scene is resumed).
+    sources : frame sources (default :func:`default_sources`).
+    geometry : ``boresim.geometry.Geometry`` for sources that need meshes.
+    progress : called after each frame.
+    variant : Mitsuba variant (default: :func:`boresim.render.variant.choose_variant`).
+    """
+    from boresim.render.variant import choose_variant
+
+    srcs = list(sources) if sources is not None else default_sources(scene, geometry)
+    if not srcs:
+        raise ValueError(
+            "the scene has nothing to render: give a checkerboard target with target_poses, "
+            "a part + probe + laser, or a projector"
+        )
+    specs: list[tuple[FrameSource, FrameSpec]] = [(s, sp) for s in srcs for sp in s.specs(scene)]
+    ids = [sp.id for _, sp in specs]
+    if len(set(ids)) != len(ids):
+        raise ValueError("frame sources produced duplicate frame ids")
+    variant = variant or choose_variant(scene.render.variant)
+    sensor = scene.camera.sensor
+    writer = DatasetWriter.create(
+        out_dir,
+        dataset_header(scene, variant),
+        camera_json(scene.camera.model(), sensor.model_dump(mode="json")),
+    )
+    report = RenderReport(variant=variant)
+    total = len(specs)
+    for n, (src, spec) in enumerate(specs, start=1):
+        if writer.has_frame(spec.id):
+            report.skipped.append(spec.id)
+            if progress:
+                progress(n, total, spec.id, "skipped")
+            continue
+        render_seed, rng = frame_seeds(scene.seed, spec.id)
+        spec.params.setdefault("render_seed", render_seed)
+        log.info("rendering %s (%d/%d)", spec.id, n, total)
+        frame = src.render(scene, spec, variant)
+        exposure_s = float(frame.meta.get("exposure_s", scene.camera.exposure_s))
+        if scene.render.sensor_noise:
+            image = apply_sensor_noise(frame.photons, sensor, exposure_s, rng)
+        else:
+            image = noise_free_dn(frame.photons, sensor, exposure_s)
+        meta = {
+            "kind": spec.kind,
+            **frame.meta,
+            "exposure_s": exposure_s,
+            "render_seed": int(spec.params["render_seed"]),
+            "variant": variant,
+        }
+        writer.write_frame(spec.id, image, frame.truth, meta)
+        report.rendered.append(spec.id)
+        if progress:
+            progress(n, total, spec.id, "rendered")
+    return report
+
+
+def render(
+    scene: Scene,
+    out_dir: str | Path,
+    geometry: Any = None,
+    progress: ProgressCallback | None = None,
+    sources: Sequence[FrameSource] | None = None,
+) -> Dataset:
+    """Render ``scene`` to a dataset in ``out_dir`` and open it (see :func:`render_dataset`)."""
+    render_dataset(scene, out_dir, sources=sources, geometry=geometry, progress=progress)
+    return open_dataset(out_dir)

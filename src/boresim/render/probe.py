@@ -1,0 +1,508 @@
+"""Mirror-probe optics for the renderer (pure numpy, no mitsuba): DESIGN.md §3–4.
+
+The probe (seed 1 Fig. 1) has two flat elliptical mirrors. Mitsuba cannot sample the path
+laser → mirror → diffuse wall → mirror → pinhole (two delta ends and specular links), so the
+renderer *unfolds* the mirrors by the method of images: the camera is reflected across the
+camera mirror and the laser across the laser mirror, and the wall is rendered directly from
+those virtual poses. This module holds everything that unfolding needs and a plain ray
+tracer through the real mirror geometry that checks it.
+
+Frames (DESIGN.md §2; the probe frame is fixed by :mod:`boresim.geometry.mirrors`):
+
+- ``probe``: camera centre at the origin looking along +z; the camera mirror sends the view
+  to +x; the laser on the axis at ``laser_z_mm`` shines along −z.
+- ``cam`` (real camera, OpenCV axes): ``z_cam = +z_probe``, ``x_cam = −y_probe``,
+  ``y_cam = +x_probe`` (:data:`T_PROBE_CAM`). Through the 45° mirror the image then reads
+  so: image rows (v, downwards) run along the bore axis away from the camera (+z_bore at
+  roll 0), image columns (u) across the laser fan (−y_probe).
+- ``cam_virtual``: the real camera reflected across the camera mirror,
+  ``T_probe_cam_virtual = H_c @ T_PROBE_CAM`` (improper, det −1). It is the frame in which
+  the camera "sees" the wall directly: ``camera.project(p_cam_virtual)`` gives the pixel of a
+  wall point. All stripe truth in the camera frame (``position_cam_mm``, the light-sheet
+  planes) is expressed in this frame.
+- ``laser`` (OpenCV-like projector axes): origin at the laser, ``z_laser = −z_probe`` (the
+  emission direction), ``x_laser = +y_probe`` (the fan direction), ``y_laser = +x_probe``.
+  The sheet is the plane ``y_laser = 0`` before reflection. ``laser_virtual`` is its image
+  across the laser mirror.
+
+Mirror tilt errors rotate a mirror about its centre (see :mod:`boresim.geometry.mirrors`),
+so a tilt δ about the probe y axis turns the reflected sheet by 2δ.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Any, Literal
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from boresim.camera import CameraModel
+from boresim.scene import Laser, Mirror, Probe, ProbePose
+from boresim.transforms import (
+    Array,
+    apply,
+    apply_dir,
+    euler_xyz_deg,
+    invert,
+    make_T,
+    reflection,
+    rot_x,
+    rot_y,
+    rot_z,
+)
+
+MirrorRole = Literal["camera", "laser"]
+
+#: Real camera (OpenCV axes) in the probe frame: x_cam = −y_probe, y_cam = +x_probe,
+#: z_cam = +z_probe, centre at the probe origin.
+T_PROBE_CAM: Array = make_T(
+    np.column_stack([[0.0, -1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, 1.0]]), (0.0, 0.0, 0.0)
+)
+
+#: Rays are started this far (mm) past a mirror plane before the wall is intersected.
+RAY_EPS_MM = 1e-9
+
+
+def _mirror_frame_fallback(mirror: Mirror, role: MirrorRole) -> Array:
+    # Same convention as boresim.geometry.mirrors.mirror_frame (used when that module is
+    # absent): columns (e_w, e_h, n), tilt R_y(δy)·R_x(δx) about the centre.
+    a = math.radians(mirror.angle_deg)
+    e_w = np.array([0.0, 1.0, 0.0])
+    s = 1.0 if role == "camera" else -1.0
+    e_h = np.array([s * math.sin(a), 0.0, math.cos(a)])
+    n = np.cross(e_w, e_h)
+    dy, dx = (math.radians(t) for t in mirror.tilt_error_deg)
+    return make_T(rot_y(dy) @ rot_x(dx) @ np.column_stack([e_w, e_h, n]), (0, 0, mirror.z_mm))
+
+
+def mirror_frame(mirror: Mirror, role: MirrorRole) -> Array:
+    """``T_probe_mirror`` (4x4 float64): columns ``(e_w, e_h, n)``, origin at the centre.
+
+    Uses :func:`boresim.geometry.mirrors.mirror_frame` (the CAD's own definition) when it
+    can be imported, else the same formula here.
+    """
+    try:
+        from boresim.geometry.mirrors import mirror_frame as geo_frame
+    except ImportError:  # pragma: no cover - geometry package absent
+        return _mirror_frame_fallback(mirror, role)
+    return np.asarray(geo_frame(mirror, role), dtype=np.float64)
+
+
+@dataclass(frozen=True)
+class MirrorGeom:
+    """One flat elliptical mirror in the probe frame.
+
+    Attributes
+    ----------
+    point : (3,) float64 — centre of the reflecting face, probe frame, mm.
+    normal : (3,) float64 — unit normal of the reflecting face (towards its device).
+    axis_w, axis_h : (3,) float64 — unit in-plane axes of the width and the height.
+    half_w_mm, half_h_mm : semi-axes of the elliptical aperture, mm.
+    reflectance : fraction of the power reflected (applied once per reflection).
+    """
+
+    point: Array
+    normal: Array
+    axis_w: Array
+    axis_h: Array
+    half_w_mm: float
+    half_h_mm: float
+    reflectance: float
+
+    @classmethod
+    def from_mirror(cls, mirror: Mirror, role: MirrorRole) -> MirrorGeom:
+        T = mirror_frame(mirror, role)
+        return cls(
+            point=T[:3, 3].copy(),
+            normal=T[:3, 2].copy(),
+            axis_w=T[:3, 0].copy(),
+            axis_h=T[:3, 1].copy(),
+            half_w_mm=mirror.width_mm / 2.0,
+            half_h_mm=mirror.height_mm / 2.0,
+            reflectance=float(mirror.reflectance),
+        )
+
+    def reflection(self) -> Array:
+        """The 4x4 Householder reflection across the mirror plane (probe frame)."""
+        return reflection(self.normal, self.point)
+
+    def signed_distance(self, p: ArrayLike) -> NDArray[np.float64]:
+        """(N,) distance (mm) of probe-frame points in front of the reflecting face."""
+        return np.asarray((np.asarray(p, dtype=np.float64) - self.point) @ self.normal)
+
+    def in_aperture(self, p: ArrayLike) -> NDArray[np.bool_]:
+        """(N,) bool: points of the mirror plane (probe frame) inside the ellipse."""
+        q = np.asarray(p, dtype=np.float64) - self.point
+        a = (q @ self.axis_w) / self.half_w_mm
+        b = (q @ self.axis_h) / self.half_h_mm
+        return np.asarray(a * a + b * b <= 1.0)
+
+    def hit(
+        self, o: ArrayLike, d: ArrayLike
+    ) -> tuple[NDArray[np.float64], Array, NDArray[np.bool_]]:
+        """Intersect rays with the mirror plane.
+
+        Parameters
+        ----------
+        o, d : (N, 3) float64 — ray origins and directions, probe frame.
+
+        Returns
+        -------
+        t : (N,) float64 — ray parameter of the hit (NaN when parallel or behind).
+        p : (N, 3) float64 — hit points, probe frame, mm.
+        inside : (N,) bool — hit in front of the origin, on the reflecting side (the ray
+            travels against the normal) and inside the elliptical aperture.
+        """
+        o = np.atleast_2d(np.asarray(o, dtype=np.float64))
+        d = np.atleast_2d(np.asarray(d, dtype=np.float64))
+        dn = d @ self.normal
+        with np.errstate(divide="ignore", invalid="ignore"):
+            t = ((self.point - o) @ self.normal) / dn
+        t = np.where((dn < 0) & (t > 0), t, np.nan)
+        p = o + t[:, None] * d
+        inside = np.isfinite(t) & self.in_aperture(np.nan_to_num(p, nan=1e30))
+        return t, p, inside
+
+
+def camera_mirror(probe: Probe) -> MirrorGeom:
+    """The camera mirror (45° in seed 1) in the probe frame."""
+    return MirrorGeom.from_mirror(probe.camera_mirror, "camera")
+
+
+def laser_mirror(probe: Probe) -> MirrorGeom:
+    """The laser mirror (22.5° in seed 1) in the probe frame."""
+    return MirrorGeom.from_mirror(probe.laser_mirror, "laser")
+
+
+def reflect_dirs(d: ArrayLike, normal: ArrayLike) -> Array:
+    """Mirror-reflect (N, 3) directions off a plane of unit ``normal``."""
+    d = np.asarray(d, dtype=np.float64)
+    n = np.asarray(normal, dtype=np.float64)
+    return np.asarray(d - 2.0 * (d @ n)[..., None] * n)
+
+
+# --------------------------------------------------------------------------- poses
+
+
+def T_probe_laser(probe: Probe) -> Array:
+    """The real laser (projector-like axes, see the module docstring) in the probe frame."""
+    R = np.column_stack([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
+    return make_T(R, (0.0, 0.0, probe.laser_z_mm))
+
+
+def T_probe_cam_virtual(probe: Probe, T_probe_cam: ArrayLike = T_PROBE_CAM) -> Array:
+    """Virtual camera: the camera reflected across the camera mirror (det −1)."""
+    return camera_mirror(probe).reflection() @ np.asarray(T_probe_cam, dtype=np.float64)
+
+
+def T_probe_laser_virtual(probe: Probe) -> Array:
+    """Virtual laser: the laser reflected across the laser mirror (det −1)."""
+    return laser_mirror(probe).reflection() @ T_probe_laser(probe)
+
+
+def T_bore_probe(pose: ProbePose) -> Array:
+    """``T_bore_probe`` of a probe station.
+
+    Translate to ``z_mm`` on the axis, roll ``roll_deg`` about it, then the decentring
+    ``offset_mm`` (x, y in the rolled frame) and the tilt ``tilt_deg`` (about the rolled x
+    then y axes): ``T = Trans(offset_x, offset_y, z) · Rz(roll) · Ry(tilt_y) · Rx(tilt_x)``.
+    """
+    tx, ty = (math.radians(a) for a in pose.tilt_deg)
+    R = rot_z(math.radians(pose.roll_deg)) @ rot_y(ty) @ rot_x(tx)
+    return make_T(R, (pose.offset_mm[0], pose.offset_mm[1], pose.z_mm))
+
+
+# --------------------------------------------------------------------------- planes
+
+
+@dataclass(frozen=True)
+class Plane:
+    """A plane ``n · p = d`` (n unit, mm) in a named frame."""
+
+    n: Array
+    d: float
+
+    def transformed(self, T_a_b: ArrayLike) -> Plane:
+        """This plane (given in frame b) expressed in frame a; ``T_a_b`` may be improper."""
+        T = np.asarray(T_a_b, dtype=np.float64)
+        # p_b = T_b_a p_a; n·(R' p_a + t') = d with T_b_a = [R' t']
+        Tba = np.linalg.inv(T)
+        n_a = Tba[:3, :3].T @ self.n
+        scale = float(np.linalg.norm(n_a))
+        return Plane(n_a / scale, float((self.d - self.n @ Tba[:3, 3]) / scale))
+
+    def as_list(self) -> list[float]:
+        """``[nx, ny, nz, d]``."""
+        return [*map(float, self.n), float(self.d)]
+
+
+def sheet_angles_rad(laser: Laser, working_distance_mm: float) -> Array:
+    """(S,) angles of the sheets of a grating about the fan axis (rad).
+
+    The sheets diverge from the line generator's pinhole (as those of a diffractive
+    multi-line generator); ``sheet_spacing_mm`` is their spacing at ``working_distance_mm``
+    from the laser along the central ray. One sheet: ``[0]``.
+    """
+    k = np.arange(laser.n_sheets, dtype=np.float64) - 0.5 * (laser.n_sheets - 1)
+    return np.arctan(k * laser.sheet_spacing_mm / working_distance_mm)
+
+
+def sheet_planes_laser(laser: Laser, working_distance_mm: float) -> list[Plane]:
+    """Sheet planes in the (real or virtual) laser frame: through the pinhole, containing the
+    fan axis ``x_laser``, at ``y_laser = tan(α_k)·z_laser``."""
+    out = []
+    for a in sheet_angles_rad(laser, working_distance_mm):
+        out.append(Plane(np.array([0.0, math.cos(a), -math.sin(a)]), 0.0))
+    return out
+
+
+def sheet_planes_probe(probe: Probe, laser: Laser, working_distance_mm: float) -> list[Plane]:
+    """The light-sheet planes after the laser mirror, probe frame (mirror tilts included)."""
+    T = T_probe_laser_virtual(probe)
+    return [p.transformed(T) for p in sheet_planes_laser(laser, working_distance_mm)]
+
+
+def central_ray_probe(probe: Probe) -> tuple[Array, Array]:
+    """The laser's central ray after the laser mirror: (origin on the mirror, direction)."""
+    m = laser_mirror(probe)
+    o = np.array([[0.0, 0.0, probe.laser_z_mm]])
+    d = np.array([[0.0, 0.0, -1.0]])
+    _, p, _ = m.hit(o, d)
+    return p[0], reflect_dirs(d, m.normal)[0]
+
+
+def working_distance_mm(probe: Probe, wall_radius_mm: float) -> float:
+    """Path length (mm) from the laser via its mirror to a coaxial wall of that radius."""
+    p, d = central_ray_probe(probe)
+    t = cylinder_exit(p[None], d[None], wall_radius_mm)[0]
+    return float(probe.laser_z_mm - p[2] + t)
+
+
+# --------------------------------------------------------------------------- tracing
+
+
+def cylinder_exit(o: ArrayLike, d: ArrayLike, radius_mm: float) -> NDArray[np.float64]:
+    """(N,) ray parameter where rays leave the cylinder ``x² + y² = R²`` (larger root).
+
+    Rays are in the cylinder's frame (axis = z); NaN where the ray misses it or exits
+    behind the origin.
+    """
+    o = np.atleast_2d(np.asarray(o, dtype=np.float64))
+    d = np.atleast_2d(np.asarray(d, dtype=np.float64))
+    a = d[:, 0] ** 2 + d[:, 1] ** 2
+    b = 2.0 * (o[:, 0] * d[:, 0] + o[:, 1] * d[:, 1])
+    c = o[:, 0] ** 2 + o[:, 1] ** 2 - radius_mm**2
+    disc = b * b - 4.0 * a * c
+    with np.errstate(invalid="ignore", divide="ignore"):
+        sq = np.sqrt(disc)
+        # numerically stable larger root
+        q = -0.5 * (b + np.copysign(sq, b))
+        t1 = q / a
+        t2 = c / q
+    t = np.fmax(t1, t2)
+    return np.where((disc >= 0) & (a > 0) & (t > 0), t, np.nan)
+
+
+def camera_rays_probe(
+    model: CameraModel, q_px: ArrayLike, T_probe_cam: ArrayLike = T_PROBE_CAM
+) -> tuple[Array, Array]:
+    """Rays of the real camera through pixels ``q_px`` (N, 2): (origins, unit dirs), probe."""
+    q = np.asarray(q_px, dtype=np.float64).reshape(-1, 2)
+    d_cam = model.rays(q)
+    T = np.asarray(T_probe_cam, dtype=np.float64)
+    o = np.broadcast_to(T[:3, 3], d_cam.shape).copy()
+    return o, apply_dir(T, d_cam)
+
+
+def trace_camera_via_mirror(
+    probe: Probe, model: CameraModel, q_px: ArrayLike, T_probe_cam: ArrayLike = T_PROBE_CAM
+) -> tuple[Array, Array, NDArray[np.bool_]]:
+    """Trace camera rays to the real camera mirror and reflect them (no unfolding).
+
+    Returns
+    -------
+    p_mirror : (N, 3) float64 — hit on the mirror, probe frame, mm (NaN where missed).
+    d_out : (N, 3) float64 — reflected unit direction, probe frame.
+    inside : (N,) bool — the ray hits the mirror inside its elliptical aperture.
+    """
+    m = camera_mirror(probe)
+    o, d = camera_rays_probe(model, q_px, T_probe_cam)
+    _, p, inside = m.hit(o, d)
+    return p, reflect_dirs(d, m.normal), inside
+
+
+def camera_aperture_mask(
+    probe: Probe, model: CameraModel, T_probe_cam: ArrayLike = T_PROBE_CAM
+) -> NDArray[np.bool_]:
+    """(H, W) bool: pixels whose centre ray meets the camera mirror inside its ellipse."""
+    w, h = model.image_size
+    q = model.pixel_grid().reshape(-1, 2)
+    _, _, inside = trace_camera_via_mirror(probe, model, q, T_probe_cam)
+    return inside.reshape(h, w)
+
+
+def camera_aperture_coverage(
+    probe: Probe,
+    model: CameraModel,
+    T_probe_cam: ArrayLike = T_PROBE_CAM,
+    supersample: int = 4,
+) -> NDArray[np.float32]:
+    """(H, W) float32 in [0, 1]: fraction of each pixel's area whose rays meet the camera
+    mirror inside its ellipse (pinhole camera).
+
+    Pixels whose own centre and all eight neighbours' centres agree are taken as wholly in
+    or out; the others (the rim of the ellipse) are sampled with ``supersample``² rays.
+    """
+    w, h = model.image_size
+    centre = camera_aperture_mask(probe, model, T_probe_cam)
+    pad = np.pad(centre, 1, mode="edge")
+    win = np.stack([pad[i : i + h, j : j + w] for i in range(3) for j in range(3)])
+    rim = win.any(axis=0) & ~win.all(axis=0)
+    cov = centre.astype(np.float64)
+    if rim.any():
+        s = int(supersample)
+        offs = (np.arange(s) + 0.5) / s - 0.5
+        grid = model.pixel_grid()[rim]
+        acc = np.zeros(len(grid))
+        for dy in offs:
+            for dx in offs:
+                q = grid + np.array([dx, dy])
+                acc += trace_camera_via_mirror(probe, model, q, T_probe_cam)[2]
+        cov[rim] = acc / (s * s)
+    return cov.astype(np.float32)
+
+
+def wall_hits_traced(
+    probe: Probe,
+    model: CameraModel,
+    q_px: ArrayLike,
+    T_bore_probe_: ArrayLike,
+    radius_mm: float,
+    T_probe_cam: ArrayLike = T_PROBE_CAM,
+) -> tuple[Array, NDArray[np.bool_]]:
+    """Wall points (bore frame, mm) seen through pixels, traced through the real mirror.
+
+    The bore wall is the cylinder ``r = radius_mm`` about the bore z axis. Returns
+    ``(points (N, 3), valid (N,))``; valid = inside the mirror aperture and the wall hit.
+    """
+    p, d, inside = trace_camera_via_mirror(probe, model, q_px, T_probe_cam)
+    T = np.asarray(T_bore_probe_, dtype=np.float64)
+    pb = apply(T, np.nan_to_num(p))
+    db = apply_dir(T, d)
+    t = cylinder_exit(pb, db, radius_mm)
+    hit = pb + t[:, None] * db
+    return hit, inside & np.isfinite(t)
+
+
+def wall_hits_unfolded(
+    probe: Probe,
+    model: CameraModel,
+    q_px: ArrayLike,
+    T_bore_probe_: ArrayLike,
+    radius_mm: float,
+    T_probe_cam: ArrayLike = T_PROBE_CAM,
+) -> tuple[Array, NDArray[np.bool_]]:
+    """The same wall points by the method of images: rays of the *virtual* camera, which
+    start at the mirror plane and go straight to the wall (what the renderer does)."""
+    m = camera_mirror(probe)
+    Tv = np.asarray(T_bore_probe_, dtype=np.float64) @ T_probe_cam_virtual(probe, T_probe_cam)
+    q = np.asarray(q_px, dtype=np.float64).reshape(-1, 2)
+    d_cam = model.rays(q)
+    o = np.broadcast_to(Tv[:3, 3], d_cam.shape).copy()
+    d = apply_dir(Tv, d_cam)
+    # The virtual ray is virtual until it crosses the mirror plane (bore frame).
+    Tb = np.asarray(T_bore_probe_, dtype=np.float64)
+    n_b = Tb[:3, :3] @ m.normal
+    p_b = apply(Tb, m.point[None])[0]
+    t0 = ((p_b - o) @ n_b) / (d @ n_b)
+    start = o + t0[:, None] * d
+    t = cylinder_exit(start, d, radius_mm)
+    hit = start + t[:, None] * d
+    _, _, inside = m.hit(*camera_rays_probe(model, q, T_probe_cam))
+    return hit, inside & np.isfinite(t)
+
+
+def project_bore_points(
+    model: CameraModel, T_bore_cam_virtual: ArrayLike, p_bore: ArrayLike
+) -> tuple[Array, Array]:
+    """Project bore-frame points seen through the camera mirror: (pixels (N, 2), p_cam (N, 3)),
+    ``p_cam`` in the virtual camera frame."""
+    p_cam = apply(invert_any(T_bore_cam_virtual), p_bore)
+    return model.project(p_cam), p_cam
+
+
+def invert_any(T: ArrayLike) -> Array:
+    """Inverse of a rigid transform or of a reflected (improper orthogonal) one."""
+    T = np.asarray(T, dtype=np.float64)
+    return invert(T)  # R.T is the inverse of any orthogonal R, det ±1
+
+
+def laser_direction_ok(
+    probe: Probe, laser: Laser, p_probe: ArrayLike, fan_limit: bool = True
+) -> NDArray[np.bool_]:
+    """(N,) bool: the real laser reaches probe-frame points ``p`` via its mirror aperture.
+
+    The segment from the virtual laser to ``p`` must cross the laser mirror plane inside the
+    ellipse, ``p`` must lie in front of the mirror, and the direction must lie inside the fan.
+    """
+    m = laser_mirror(probe)
+    Tv = T_probe_laser_virtual(probe)
+    p = np.atleast_2d(np.asarray(p_probe, dtype=np.float64))
+    o = Tv[:3, 3]
+    d = p - o
+    dn = d @ m.normal
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = ((m.point - o) @ m.normal) / dn
+    cross = o + t[:, None] * d
+    ok = (t > 0) & (t < 1) & m.in_aperture(np.nan_to_num(cross, nan=1e30))
+    ok &= m.signed_distance(p) > 0
+    if fan_limit:
+        d_l = apply(invert_any(Tv), p)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            xn = d_l[:, 0] / d_l[:, 2]
+        ok &= (d_l[:, 2] > 0) & (np.abs(xn) <= math.tan(math.radians(laser.fan_angle_deg) / 2))
+    return np.asarray(ok)
+
+
+def camera_direction_ok(probe: Probe, p_probe: ArrayLike) -> NDArray[np.bool_]:
+    """(N,) bool: the segment from the virtual camera to ``p`` crosses the camera mirror
+    inside its ellipse and ``p`` lies in front of it."""
+    m = camera_mirror(probe)
+    o = T_probe_cam_virtual(probe)[:3, 3]
+    p = np.atleast_2d(np.asarray(p_probe, dtype=np.float64))
+    d = p - o
+    with np.errstate(divide="ignore", invalid="ignore"):
+        t = ((m.point - o) @ m.normal) / (d @ m.normal)
+    cross = o + t[:, None] * d
+    ok = (t > 0) & (t < 1) & m.in_aperture(np.nan_to_num(cross, nan=1e30))
+    return np.asarray(ok & (m.signed_distance(p) > 0))
+
+
+def pose_matrix(rotation_deg: ArrayLike, translation_mm: ArrayLike) -> Array:
+    """Convenience: a scene-style pose (``Rz Ry Rx`` then translation) as 4x4."""
+    return make_T(euler_xyz_deg(rotation_deg), translation_mm)
+
+
+def meta_block(probe: Probe, T_bore_probe_: ArrayLike) -> dict[str, Any]:
+    """Frames.json entries of the probe optics for one station (lists, mm)."""
+    Tb = np.asarray(T_bore_probe_, dtype=np.float64)
+    Tcv = T_probe_cam_virtual(probe)
+    Tlv = T_probe_laser_virtual(probe)
+    return {
+        "T_bore_probe": Tb.tolist(),
+        "T_probe_cam": T_PROBE_CAM.tolist(),
+        "T_probe_cam_virtual": Tcv.tolist(),
+        "T_bore_cam_virtual": (Tb @ Tcv).tolist(),
+        "T_probe_laser": T_probe_laser(probe).tolist(),
+        "T_probe_laser_virtual": Tlv.tolist(),
+        "camera_mirror": {
+            "point_probe_mm": camera_mirror(probe).point.tolist(),
+            "normal_probe": camera_mirror(probe).normal.tolist(),
+        },
+        "laser_mirror": {
+            "point_probe_mm": laser_mirror(probe).point.tolist(),
+            "normal_probe": laser_mirror(probe).normal.tolist(),
+        },
+    }

@@ -1,0 +1,146 @@
+"""Test helpers of the calibration tests: a synthetic checkerboard image writer.
+
+:func:`draw_checkerboard` renders a board through the *true* CameraModel exactly: every
+pixel is supersampled (ss × ss sub-pixel rays from ``CameraModel.rays``, i.e. the exact
+inverse of the distortion), each ray is intersected with the board plane and the colour of
+the square it hits is averaged (area coverage). :func:`write_checkerboard_dataset` adds
+Gaussian sensor noise, quantises to 12 bits and writes the dataset layout of DESIGN.md §6
+with the analytic truth (projected corners), through ``boresim.dataset.DatasetWriter``.
+"""
+
+from __future__ import annotations
+
+from functools import cache
+from pathlib import Path
+
+import numpy as np
+import pytest
+from numpy.typing import NDArray
+
+from boresim.calib.observations import board_points
+from boresim.camera import CameraModel
+from boresim.dataset import DatasetWriter, camera_json
+from boresim.transforms import apply
+
+Array = NDArray[np.float64]
+
+
+@cache
+def _subpixel_rays(camera_key: tuple[float, ...], ss: int) -> Array:
+    size = (int(camera_key[0]), int(camera_key[1]))
+    cam = CameraModel.from_params(size, *camera_key[2:7], dist=camera_key[7:12])
+    w, h = size
+    off = (np.arange(ss) + 0.5) / ss - 0.5
+    u = (np.arange(w)[:, None] + off[None, :]).ravel()
+    v = (np.arange(h)[:, None] + off[None, :]).ravel()
+    uu, vv = np.meshgrid(u, v)  # (h*ss, w*ss)
+    d = cam.rays(np.stack([uu.ravel(), vv.ravel()], axis=1))
+    return d.reshape(h * ss, w * ss, 3)
+
+
+def _key(camera: CameraModel) -> tuple[float, ...]:
+    return (
+        *camera.image_size,
+        camera.fx,
+        camera.fy,
+        camera.cx,
+        camera.cy,
+        camera.skew,
+        *camera.dist.tolist(),
+    )
+
+
+def draw_checkerboard(
+    camera: CameraModel,
+    T_cam_target: Array,
+    inner_corners: tuple[int, int],
+    square_mm: float,
+    *,
+    ss: int = 4,
+    dark: float = 0.08,
+    light: float = 0.9,
+    background: float = 0.35,
+) -> Array:
+    """Noise-free (H, W) image in [0, 1] of a board with one white square of border."""
+    d = _subpixel_rays(_key(camera), ss)
+    R, t = T_cam_target[:3, :3], T_cam_target[:3, 3]
+    n = R[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (n @ t) / (d @ n)
+    P = d * s[..., None] - t
+    xy = P @ R[:, :2]  # target-frame x, y of each ray's hit
+    nx, ny = inner_corners
+    a = np.floor(xy[..., 0] / square_mm)
+    b = np.floor(xy[..., 1] / square_mm)
+    on_squares = (a >= -1) & (a <= nx - 1) & (b >= -1) & (b <= ny - 1)
+    on_board = (a >= -2) & (a <= nx) & (b >= -2) & (b <= ny) & (s > 0)
+    val = np.where(on_board, light, background)
+    val = np.where(on_squares & ((a + b) % 2 == 0), dark, val)
+    h, w = camera.image_size[1], camera.image_size[0]
+    out: Array = val.reshape(h, ss, w, ss).mean(axis=(1, 3))
+    return out
+
+
+def write_checkerboard_dataset(
+    root: Path,
+    camera: CameraModel,
+    poses: list[Array],
+    inner_corners: tuple[int, int],
+    square_mm: float,
+    rng: np.random.Generator,
+    *,
+    full_scale_dn: float = 3000.0,
+    noise_dn: float = 8.0,
+    offset_dn: float = 64.0,
+    ss: int = 4,
+    blank_frames: int = 0,
+) -> Path:
+    """A §6 dataset of checkerboard frames (12-bit DN in 16-bit PNGs) with analytic truth.
+
+    ``blank_frames`` adds dark noisy frames without a board (kind checkerboard), which the
+    detector must report as not found.
+    """
+    w = DatasetWriter.create(
+        root,
+        {"scene": {"name": "test-checkerboard"}, "seed": 0, "generator": "tests/calib"},
+        camera_json(camera, {"bit_depth": 12, "pixel_pitch_um": 4.65, "read_noise_dn": noise_dn}),
+    )
+    X = board_points(inner_corners, square_mm)
+    frames = [*poses, *([None] * blank_frames)]
+    for i, T in enumerate(frames):
+        if T is None:
+            img = np.full((camera.image_size[1], camera.image_size[0]), 0.01)
+            truth = {"corners_px": np.full((len(X), 2), np.nan), "object_points_mm": X}
+            T_list = np.eye(4)
+        else:
+            img = draw_checkerboard(camera, T, inner_corners, square_mm, ss=ss)
+            truth = {
+                "corners_px": camera.project(apply(T, X)),
+                "object_points_mm": X,
+                "visible": np.ones(len(X), bool),
+            }
+            T_list = T
+        dn = offset_dn + full_scale_dn * img + noise_dn * rng.standard_normal(img.shape)
+        dn = np.clip(np.round(dn), 0, 4095).astype(np.uint16)
+        w.write_frame(
+            f"cb{i:03d}",
+            dn,
+            {**truth, "inner_corners": np.asarray(inner_corners)},
+            {
+                "kind": "checkerboard",
+                "T_cam_target": T_list,
+                "pattern": {"inner_corners": list(inner_corners), "square_mm": square_mm},
+            },
+        )
+    return root
+
+
+#: A small camera for image tests (fast to draw): 640×480, moderate barrel distortion.
+IMAGE_CAMERA = CameraModel.from_params(
+    (640, 480), 820.0, 818.0, 322.4, 236.9, dist=(-0.12, 0.09, 0.0008, -0.0005, 0.0)
+)
+
+
+@pytest.fixture(scope="session")
+def image_camera() -> CameraModel:
+    return IMAGE_CAMERA
