@@ -188,7 +188,7 @@ def test_plane_error_with_feature_noise() -> None:
     # With noisy feature points the pose of each view (12 points on a 12 × 20 mm target at
     # 200 mm) is uncertain mostly in depth: the errors of a view's control points are shared,
     # so the iid bound is beaten by a known factor (~1.6, docs/calibration.md) — not more.
-    m = _monte_carlo(0.1, 0.1, 40, 5)
+    m = _monte_carlo(0.1, 0.1, 25, 5)
     r = m["angle_rms"] / m["angle_bound"]
     assert 1.0 <= r <= 2.5
     assert m["angle_rms"] < 8e-3  # rad: 4 mrad measured

@@ -21,4 +21,3 @@ def variant() -> str:
         pytest.skip(f"no Mitsuba variant runs here: {err}")
     set_variant(v)
     return v
-

@@ -9,13 +9,18 @@ from boresim.scene import Camera, Checkerboard, Pose, RenderSettings, Scene, Sen
 
 def distorted_camera(size: tuple[int, int] = (320, 240), **kw: object) -> Camera:
     """A camera with fx ≠ fy, skew, radial and tangential distortion (scaled to ``size``)."""
-    w, h = size
-    s = w / 640.0
-    args: dict[str, object] = dict(
-        image_size=size, fx_px=672.0 * s, fy_px=648.0 * s, cx_px=322.1 * s, cy_px=237.9 * s,
-        skew_px=0.6 * s, dist=(-0.22, 0.09, 0.0015, -0.001, 0.0), exposure_s=0.01,
-        sensor=Sensor(black_level_dn=16, bit_depth=12, gain_dn_per_e=0.25, full_well_e=16000),
-    )
+    s = size[0] / 640.0
+    args: dict[str, object] = {
+        "image_size": size,
+        "fx_px": 672.0 * s,
+        "fy_px": 648.0 * s,
+        "cx_px": 322.1 * s,
+        "cy_px": 237.9 * s,
+        "skew_px": 0.6 * s,
+        "dist": (-0.22, 0.09, 0.0015, -0.001, 0.0),
+        "exposure_s": 0.01,
+        "sensor": Sensor(black_level_dn=16, bit_depth=12, gain_dn_per_e=0.25, full_well_e=16000),
+    }
     args.update(kw)
     return Camera(**args)  # type: ignore[arg-type]
 

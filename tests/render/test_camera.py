@@ -19,17 +19,21 @@ def _render_positions(cam, T_world_cam, plane_T, *, centre_rays, spp=1, refl=Non
     # A plane (mm) at z = 500 in the camera frame, mapped by plane_T. The rectangle is kept
     # small (700 mm half-width): Mitsuba intersects in the shape's local frame in float32,
     # so a larger scale costs hit-point precision (5000 mm: 1e-3 px equivalent).
-    to_world = (
-        mi.ScalarTransform4f(np.asarray(plane_T, dtype=np.float64))
-        @ mi.ScalarTransform4f().translate([0.0, 0.0, PLANE_Z_MM]).scale([700.0, 700.0, 1.0])
-    )
+    to_world = mi.ScalarTransform4f(
+        np.asarray(plane_T, dtype=np.float64)
+    ) @ mi.ScalarTransform4f().translate([0.0, 0.0, PLANE_Z_MM]).scale([700.0, 700.0, 1.0])
     scene = mi.load_dict(
         {
             "type": "scene",
             "integrator": {"type": "aov", "aovs": "pos:position"},
             "sensor": sensor_dict(
-                cam, T_world_cam, spp, reflection=refl, centre_rays=centre_rays,
-                sampler="independent", seed=seed,
+                cam,
+                T_world_cam,
+                spp,
+                reflection=refl,
+                centre_rays=centre_rays,
+                sampler="independent",
+                seed=seed,
             ),
             "plane": {"type": "rectangle", "to_world": to_world},
         }
@@ -102,8 +106,9 @@ def test_thin_lens_focus_plane(variant):
     # lands 0.5·a/z off the pinhole ray in normalised coordinates: median 0.5·(r/√2)/z
     # for a uniform disc of radius r.
     z = 1.5 * PLANE_Z_MM
-    p2 = _render_positions(cam, np.eye(4), make_T(np.eye(3), (0, 0, z - PLANE_Z_MM)),
-                           centre_rays=True, seed=6)
+    p2 = _render_positions(
+        cam, np.eye(4), make_T(np.eye(3), (0, 0, z - PLANE_Z_MM)), centre_rays=True, seed=6
+    )
     d = model.rays(model.pixel_grid().reshape(-1, 2))
     spread = np.linalg.norm(p2[:, :2] / p2[:, 2:3] - d[:, :2] / d[:, 2:3], axis=1)
     expected = 0.5 * (3.0 / np.sqrt(2.0)) / z

@@ -64,8 +64,11 @@ def test_detected_corners_match_analytic_projection(rendered_set):
     for f in frames:
         assert f.truth["visible"].all()
         # high SNR: the light squares near 70 % of full well (SNR ≈ 100)
-        assert 0.5 < np.percentile(f.photons, 99) * cam.sensor.quantum_efficiency \
-            / cam.sensor.full_well_e < 0.9
+        assert (
+            0.5
+            < np.percentile(f.photons, 99) * cam.sensor.quantum_efficiency / cam.sensor.full_well_e
+            < 0.9
+        )
         img = apply_sensor_noise(f.photons, cam.sensor, cam.exposure_s, rng)
         c = detect(img, scene.target.inner_corners)
         assert c is not None
@@ -73,6 +76,8 @@ def test_detected_corners_match_analytic_projection(rendered_set):
     e = np.concatenate(errs)
     bias = np.linalg.norm(e.mean(axis=0))
     rms = np.sqrt(np.mean(np.sum(e**2, axis=1)))
+    print(f"corner bias {bias:.4f} px, RMS {rms:.4f} px, mean |e| "
+          f"{np.mean(np.linalg.norm(e, axis=1)):.4f} px over {len(e)} corners")
     assert bias <= 0.02, f"mean bias {bias:.4f} px"
     assert rms <= 0.05, f"RMS {rms:.4f} px"
 
@@ -94,8 +99,9 @@ def _reference_patch(scene, T_cam_target, u0, v0, size, n_sub, src):
     s = board.square_mm
     i = np.floor(X[:, 0] / s).astype(int) + 1
     j = np.floor(X[:, 1] / s).astype(int) + 1
-    dark = ((i + j) % 2 == 0) & (i >= 0) & (i < board.squares[0]) & (j >= 0) \
-        & (j < board.squares[1])
+    dark = (
+        ((i + j) % 2 == 0) & (i >= 0) & (i < board.squares[0]) & (j >= 0) & (j < board.squares[1])
+    )
     rho = np.where(dark, src.reflectance_dark, src.reflectance_light)
     L = (rho * src.radiance_w_m2_sr).reshape(size, n_sub, size, n_sub)
     return L.mean(axis=(1, 3))
@@ -110,15 +116,17 @@ def test_render_matches_analytic_image_at_corners(rendered_set, variant):
     shifts, diffs, scale = [], [], []
     size, n_sub = 31, 16
     for k in (0, 5):
-        spec = FrameSpec(id="x", kind="checkerboard",
-                         params={"pose_index": k, "render_seed": 100 + k})
-        L = np.array(mi.render(mi.load_dict(src.scene_dict(scene, spec, mi)),
-                               spp=scene.render.spp), dtype=np.float64)[..., 0]
+        spec = FrameSpec(
+            id="x", kind="checkerboard", params={"pose_index": k, "render_seed": 100 + k}
+        )
+        L = np.array(
+            mi.render(mi.load_dict(src.scene_dict(scene, spec, mi)), spp=scene.render.spp),
+            dtype=np.float64,
+        )[..., 0]
         truth = frames[k].truth["corners_px"]
         for q in truth[::4]:
-            u0, v0 = int(round(q[0])) - size // 2, int(round(q[1])) - size // 2
-            ref = _reference_patch(scene, frames[k].truth["T_cam_target"], u0, v0, size,
-                                   n_sub, src)
+            u0, v0 = round(q[0]) - size // 2, round(q[1]) - size // 2
+            ref = _reference_patch(scene, frames[k].truth["T_cam_target"], u0, v0, size, n_sub, src)
             ren = L[v0 : v0 + size, u0 : u0 + size]
             diffs.append(ren - ref)
             scale.append(np.ptp(ref))
@@ -130,8 +138,6 @@ def test_render_matches_analytic_image_at_corners(rendered_set, variant):
             shifts.append(got[0] - got[1])
     d = np.concatenate([x.ravel() for x in diffs]) / np.mean(scale)
     shifts_a = np.asarray(shifts)
-    print("DIAG", d.mean(), np.sqrt(np.mean(d**2)), np.abs(d).max(), (np.abs(d) > 1e-6).mean(),
-          "shift rms", np.sqrt(np.mean(np.sum(shifts_a**2, axis=1))), "mean", shifts_a.mean(0))
     edge = d[np.abs(d) > 1e-6]  # pixels an edge crosses (elsewhere the render is exact)
     assert abs(d.mean()) < 1e-3  # no bias in the rendered radiance
     assert edge.std() < 0.03  # anti-aliasing noise at 36 spp, fraction of the contrast
@@ -149,9 +155,11 @@ def test_corner_truth_conventions():
     Vd, Fd = meshes["target_dark"]
     first = Vd[Fd[0]]
     assert np.allclose(first.max(axis=0)[:2], [0.0, 0.0])  # square (0, 0) ends at corner 0
+
     # light + dark areas tile the board face exactly
     def area(V, F):
         return 0.5 * np.abs(np.cross(V[F[:, 1]] - V[F[:, 0]], V[F[:, 2]] - V[F[:, 0]])[:, 2]).sum()
+
     total = area(*meshes["target_light"]) + area(Vd, Fd)
     assert total == pytest.approx((5 * 10 + 10) * (4 * 10 + 10))
 
@@ -180,7 +188,7 @@ def test_out_of_view_target_flagged(variant):
 def test_partially_visible_corners_flagged():
     cam = distorted_camera((320, 240))
     board = Checkerboard(squares=(9, 7), square_mm=15.0, border_mm=15.0)
-    T = Pose(translation_mm=(0.0, -40.0, 330.0)).matrix()  # the right part leaves the image
+    T = Pose(translation_mm=(100.0, -40.0, 330.0)).matrix()  # the right part leaves the image
     t = checkerboard_truth(board, cam.model(), T)
     q, vis = t["corners_px"], t["visible"]
     assert 0 < vis.sum() < len(vis)
@@ -193,8 +201,9 @@ def test_geometry_meshes_are_used(variant):
     import trimesh
 
     scene = checkerboard_scene(n_poses=1, spp=4)
-    meshes = {k: trimesh.Trimesh(V, F, process=False)
-              for k, (V, F) in board_meshes(scene.target).items()}
+    meshes = {
+        k: trimesh.Trimesh(V, F, process=False) for k, (V, F) in board_meshes(scene.target).items()
+    }
 
     class Geo:
         pass

@@ -28,8 +28,14 @@ def photon_transfer(ds):
 @pytest.mark.parametrize(
     "sensor",
     [
-        Sensor(gain_dn_per_e=0.25, read_noise_e=8.0, full_well_e=14000, bit_depth=12,
-               black_level_dn=32, dark_current_e_per_s=50.0),
+        Sensor(
+            gain_dn_per_e=0.25,
+            read_noise_e=8.0,
+            full_well_e=14000,
+            bit_depth=12,
+            black_level_dn=32,
+            dark_current_e_per_s=50.0,
+        ),
         Sensor(black_level_dn=16),  # the default JAI-like sensor, 10 bit, K = 0.064
     ],
     ids=["12bit", "default10bit"],
@@ -43,18 +49,20 @@ def test_photon_transfer_recovers_gain_and_read_noise(tmp_path, sensor):
     assert len(report.rendered) == 16
     mu, var = photon_transfer(open_dataset(tmp_path / "ds"))
     K, _ = np.polyfit(mu[1:] - mu[0], var[1:] - var[0], 1)
-    assert K == pytest.approx(sensor.gain_dn_per_e, rel=0.02)
+    assert pytest.approx(sensor.gain_dn_per_e, rel=0.02) == K
     # Temporal dark noise (EMVA σ_d): read noise and the shot noise of the dark charge.
     sigma_d_true = np.sqrt(sensor.read_noise_e**2 + sensor.dark_current_e_per_s * 0.02)
     sigma_d = np.sqrt(var[0] - 1.0 / 12.0) / K
     assert sigma_d == pytest.approx(sigma_d_true, rel=0.05)
-    assert mu[0] == pytest.approx(sensor.black_level_dn + sensor.gain_dn_per_e
-                                  * sensor.dark_current_e_per_s * 0.02, abs=0.05)
+    assert mu[0] == pytest.approx(
+        sensor.black_level_dn + sensor.gain_dn_per_e * sensor.dark_current_e_per_s * 0.02, abs=0.05
+    )
 
 
 def test_noise_model_moments_and_clipping():
-    s = Sensor(gain_dn_per_e=0.25, read_noise_e=5.0, full_well_e=10000, bit_depth=12,
-               black_level_dn=10)
+    s = Sensor(
+        gain_dn_per_e=0.25, read_noise_e=5.0, full_well_e=10000, bit_depth=12, black_level_dn=10
+    )
     rng = np.random.default_rng(0)
     photons = np.full((200, 200), 8000.0)
     img = apply_sensor_noise(photons, s, 0.01, rng)
@@ -81,8 +89,9 @@ def test_noise_is_deterministic_for_a_seed():
 
 def test_weak_light_is_fewer_photons_not_a_dimmer_image():
     """Halving the photon budget lowers the SNR by √2 (shot-noise limit), unlike scaling DN."""
-    s = Sensor(read_noise_e=0.0, dark_current_e_per_s=0.0, gain_dn_per_e=1.0, bit_depth=16,
-               full_well_e=1e6)
+    s = Sensor(
+        read_noise_e=0.0, dark_current_e_per_s=0.0, gain_dn_per_e=1.0, bit_depth=16, full_well_e=1e6
+    )
     rng = np.random.default_rng(5)
     hi = apply_sensor_noise(np.full((300, 300), 4000.0), s, 0.01, rng).astype(float)
     lo = apply_sensor_noise(np.full((300, 300), 2000.0), s, 0.01, rng).astype(float)

@@ -290,6 +290,14 @@ class WrappedPhase:
         """The phase ``2π·frac`` (rad)."""
         return 2.0 * math.pi * self.frac
 
+    @property
+    def mid_level(self) -> Array:
+        """(H, W) DN halfway between the darkest and brightest pattern value (a binary
+        pattern's decision level): ``a`` for the sinusoid, ``(I_max + I_min)/2`` else."""
+        if self.kind == "sinusoidal":
+            return self.offset
+        return self.offset + 0.5 * self.modulation
+
 
 def _quality_flags(
     images: Array,
@@ -418,7 +426,10 @@ def decode_sinusoid(
     a, c, s = coef
     b = np.hypot(c, s)
     frac = np.mod(np.arctan2(s, c) / (2 * np.pi), 1.0)
-    flags = _quality_flags(I, b, a - b, saturation_dn, dark_dn, min_contrast, min_modulation_dn)
+    # quality on the peak-to-peak swing 2b over the peak a + b (as I_max − I_min over I_max)
+    flags = _quality_flags(
+        I, 2.0 * b, a - b, saturation_dn, dark_dn, min_contrast, min_modulation_dn
+    )
     mask = flags == 0
     return WrappedPhase(
         np.where(mask, frac, np.nan), b, a, mask, flags, float(period_px), "sinusoidal", axis
@@ -731,8 +742,8 @@ def decode_axis(
     phase_kind : which phase family gives the fine coordinate ("trapezoidal" or
         "sinusoidal"); all periods of that family take part in temporal unwrapping.
     white, black : (H, W) full-on / full-off frames: the Gray threshold (their mean) and
-        contrast. Without them the Gray threshold is the fine phase's a + b/2... i.e. the
-        mid level ``offset + modulation/2`` of the phase set.
+        contrast. Without them the threshold is the fine phase set's
+        :attr:`WrappedPhase.mid_level`.
 
     Unwrapping, in order of preference: Gray code (if projected), temporal (if a period of
     the family covers the extent), none (the single period covers the extent). Otherwise a
@@ -764,7 +775,7 @@ def decode_axis(
             b_ = np.asarray(black, dtype=np.float64)
             thr, con = 0.5 * (w_ + b_), w_ - b_
         else:
-            thr, con = fine.offset + 0.5 * fine.modulation, None
+            thr, con = fine.mid_level, None
         m = gray_bits_for_period(fine.period_px, g.spec.n_bits)
         gd = decode_gray(g.images, g.spec.n_bits, thr, use_bits=m, contrast=con,
                          min_contrast_dn=min_modulation_dn)

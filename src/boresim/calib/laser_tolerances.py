@@ -56,9 +56,9 @@ MIN_SEGMENT_ROWS = 8
 SEGMENT_EDGE_ROWS = 3
 #: A jump between neighbouring rows larger than this (px) starts a new segment.
 SEGMENT_JUMP_PX = 2.0
-#: Depth–displacement polynomial degree (seed 1 §4.3 gives no form; d = f·Δ/(Z·tanθ + ...)
-#: is close to linear, quadratic absorbs the perspective term).
-DEPTH_FIT_DEGREE = 2
+#: Depth–displacement polynomial degree (no constant term). The perspective term makes the
+#: relation d = Z·Δ/(f·cot β − Δ) slightly convex; degree 3 fits 0–4 mm to 0.05 µm (measured).
+DEPTH_FIT_DEGREE = 3
 #: Groove depth tolerance in units of the CRLB-derived σ_h (DESIGN.md §8): a test passes
 #: when |error| ≤ this many σ_h plus the model floor below.
 DEPTH_TOL_SIGMAS = 4.0

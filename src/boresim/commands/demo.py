@@ -1,4 +1,4 @@
-"""`boresim demo` (not implemented yet)."""
+"""`boresim demo -o DIR`: the end-to-end seed 1 pipeline with a report against ground truth."""
 
 from __future__ import annotations
 
@@ -6,10 +6,33 @@ import argparse
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("args", nargs="*")
+    p.add_argument("-o", "--out", default="out/demo", help="output directory (default out/demo)")
+    p.add_argument("--fast", action="store_true", help="small images and fewer frames")
 
 
 def run(args: argparse.Namespace) -> int:
-    from boresim.cli import UsageError
+    import sys
+    import time
 
-    raise UsageError("'demo' is not implemented yet")
+    from rich.console import Console
+    from rich.table import Table
+
+    from boresim.bench.demo import Section, run_demo
+
+    console = Console(file=sys.stdout)
+    t0 = time.perf_counter()
+
+    def show(s: Section) -> None:
+        table = Table(title=s.title, title_justify="left")
+        for h in s.header:
+            table.add_column(h)
+        for r in s.rows:
+            table.add_row(*r)
+        console.print(table)
+        for n in s.notes:
+            console.print(f"  {n}")
+        console.print(f"  [dim]({s.seconds:.1f} s)[/dim]")
+
+    run_demo(args.out, fast=args.fast, on_section=show)
+    console.print(f"demo finished in {time.perf_counter() - t0:.1f} s → {args.out}")
+    return 0

@@ -28,10 +28,10 @@ def run(args: argparse.Namespace) -> int:
     needs_geometry = scene.part is not None or scene.projector is not None
     if needs_geometry and not args.no_geometry:
         try:
-            from boresim.geometry import build  # type: ignore[attr-defined]
-        except ImportError:
-            build = None
-        if build is not None:
+            from boresim.geometry import build
+        except ImportError:  # geometry (cadquery) not installed: sources use their own meshes
+            pass
+        else:
             geometry = build(scene)
     try:
         if sys.stderr.isatty():
@@ -41,8 +41,9 @@ def run(args: argparse.Namespace) -> int:
                 task = bar.add_task("rendering", total=None)
 
                 def progress(done: int, total: int, frame_id: str, status: str) -> None:
-                    bar.update(task, completed=done, total=total,
-                               description=f"{status} {frame_id}")
+                    bar.update(
+                        task, completed=done, total=total, description=f"{status} {frame_id}"
+                    )
 
                 report = render_dataset(scene, args.out, geometry=geometry, progress=progress)
         else:

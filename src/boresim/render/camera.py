@@ -44,7 +44,7 @@ def _matrix_to_str(T: np.ndarray) -> str:
 
 
 def _make_class(mi: Any, dr: Any) -> type:
-    class BoresimCamera(mi.Sensor):  # type: ignore[misc, name-defined]
+    class BoresimCamera(mi.Sensor):
         """Exact OpenCV/Bouguet camera (see the module docstring)."""
 
         def __init__(self, props: Any) -> None:

@@ -120,8 +120,9 @@ def checkerboard_truth(
 # --------------------------------------------------------------------------- meshes
 
 
-def _quads(rects: list[tuple[float, float, float, float]]) -> tuple[NDArray[np.float64],
-                                                                     NDArray[np.int64]]:
+def _quads(
+    rects: list[tuple[float, float, float, float]],
+) -> tuple[NDArray[np.float64], NDArray[np.int64]]:
     V, F = [], []
     for k, (x0, y0, x1, y1) in enumerate(rects):
         V += [[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]]
@@ -138,7 +139,8 @@ def board_meshes(board: Checkerboard) -> dict[str, tuple[NDArray[np.float64], ND
     """
     nx, ny = board.squares
     s, b = board.square_mm, board.border_mm
-    light, dark = [], []
+    light: list[tuple[float, float, float, float]] = []
+    dark: list[tuple[float, float, float, float]] = []
     for j in range(ny):
         for i in range(nx):
             r = ((i - 1) * s, (j - 1) * s, i * s, j * s)
@@ -154,17 +156,19 @@ def board_meshes(board: Checkerboard) -> dict[str, tuple[NDArray[np.float64], ND
     return {"target_light": _quads(light), "target_dark": _quads(dark)}
 
 
-def mitsuba_mesh(mi: Any, name: str, V: NDArray[np.float64], F: NDArray[np.int64],
-                 bsdf: dict[str, Any]) -> Any:
+def mitsuba_mesh(
+    mi: Any, name: str, V: NDArray[np.float64], F: NDArray[np.int64], bsdf: dict[str, Any]
+) -> Any:
     """A Mitsuba mesh from vertex and face arrays (vertices already in world mm)."""
-    import drjit as dr
-
     props = mi.Properties()
     props["bsdf"] = mi.load_dict(bsdf)
     mesh = mi.Mesh(name, len(V), len(F), props=props)
     params = mi.traverse(mesh)
-    params["vertex_positions"] = dr.ravel(mi.Point3f(np.ascontiguousarray(V.T, np.float32)))
-    params["faces"] = dr.ravel(mi.Vector3u(np.ascontiguousarray(F.T, np.uint32)))
+    # Flat interleaved buffers (x0 y0 z0 x1 ...); the buffer types differ between the JIT and
+    # scalar variants, so build each from the type the mesh already holds.
+    vp, fi = params["vertex_positions"], params["faces"]
+    params["vertex_positions"] = type(vp)(np.ascontiguousarray(V, np.float32).ravel())
+    params["faces"] = type(fi)(np.ascontiguousarray(F, np.uint32).ravel())
     params.update()
     return mesh
 
@@ -297,7 +301,10 @@ class CheckerboardSource:
             "target_in_view": in_view,
             "corners_visible": int(truth["visible"].sum()),
             "corners_total": len(truth["visible"]),
-            "light": {"kind": "constant", "radiance_w_m2_sr": self.radiance_w_m2_sr,
-                      "wavelength_nm": self.wavelength_nm},
+            "light": {
+                "kind": "constant",
+                "radiance_w_m2_sr": self.radiance_w_m2_sr,
+                "wavelength_nm": self.wavelength_nm,
+            },
         }
         return RenderedFrame(photons=photons, truth=truth, meta=meta)

@@ -56,4 +56,6 @@ class FlatFieldSource:
             "exposure_s": float(spec.params.get("exposure_s", scene.camera.exposure_s)),
             "spp": 0,
         }
-        return RenderedFrame(photons=photons, truth={"photons": np.float64(level)}, meta=meta)
+        return RenderedFrame(
+            photons=photons, truth={"photons": np.asarray(level, dtype=np.float64)}, meta=meta
+        )

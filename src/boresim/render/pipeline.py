@@ -105,7 +105,10 @@ def git_sha() -> str | None:
     try:
         r = subprocess.run(
             ["git", "-C", str(here), "rev-parse", "HEAD"],
-            capture_output=True, text=True, timeout=5, check=False,
+            capture_output=True,
+            text=True,
+            timeout=5,
+            check=False,
         )
     except (OSError, subprocess.TimeoutExpired):
         return None
@@ -116,8 +119,13 @@ def dataset_header(scene: Scene, variant: str) -> dict[str, Any]:
     from boresim.render.variant import versions
 
     return {
-        "units": {"length": "mm", "angle": "rad", "image": "px", "time": "s",
-                  "image_values": "DN (digital numbers)"},
+        "units": {
+            "length": "mm",
+            "angle": "rad",
+            "image": "px",
+            "time": "s",
+            "image_values": "DN (digital numbers)",
+        },
         "generator": {
             "name": "boresim",
             "version": boresim.__version__,

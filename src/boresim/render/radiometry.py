@@ -59,9 +59,9 @@ def pupil_radius_mm(camera: Camera) -> float:
     return focal_length_mm(camera) / (2.0 * DEFAULT_F_NUMBER)
 
 
-def pixel_etendue_m2sr(camera: Camera, image_size: tuple[int, int] | None = None) -> NDArray[
-    np.float64
-]:
+def pixel_etendue_m2sr(
+    camera: Camera, image_size: tuple[int, int] | None = None
+) -> NDArray[np.float64]:
     """Étendue ``G`` of every pixel (see the module docstring), m²·sr.
 
     Returns

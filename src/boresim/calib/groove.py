@@ -1,0 +1,601 @@
+"""Groove depth and bore wear from stripe displacement (seed 1 §4.3, the relative method),
+and full triangulation through the light plane, side by side.
+
+Probe geometry (seed 1 Fig. 1, DESIGN.md §3, :mod:`boresim.render.probe` for the frames):
+the camera sees the wall radially through its 45° mirror; the laser sheet leaves its 22.5°
+mirror at β = 45° to the axis. A wall that recedes by a depth d moves the sheet's trace along
+the axis by ``d·cot β`` (= d at 45°), which the camera sees as a displacement of the stripe
+along the image v axis (image rows run along the bore axis; one stripe point per image
+column, ``scan="cols"``).
+
+- **Relative method.** A reference stripe ``v_ref(u)`` from the smooth bore; the displacement
+  ``Δ(u) = v(u) − v_ref(u)``; a depth–displacement relation ``d = Σ_k a_k Δ^k`` (k ≥ 1, no
+  constant: Δ = 0 is the nominal wall) fitted on the stepped grooves of the calibration
+  cylinder, whose plateaus have known depths 0, 1, 2, … mm (:func:`calibrate_depth_relation`);
+  then depth profiles of any frame (:meth:`DepthRelation.depth`).
+- **Triangulation.** The pixel's ray in the (mirror-unfolded) camera frame meets the light
+  plane; the point goes to the bore frame through ``T_bore_cam`` (improper: it contains the
+  camera-mirror reflection); depth = r − R (:func:`triangulate_bore`).
+
+Noise floor (DESIGN.md §8): a depth is the difference of two stripe positions, each with
+per-column std σ_v, and ``Δ ≈ f·d·cot β/Z``; so ``σ_h = √2·σ_v·Z/(f·cot β)`` per column and
+``σ_h/√L`` over L independent columns (:func:`depth_sigma_mm`). A tilt δ of the laser mirror
+in the plane of incidence turns the sheet by 2δ: β' = β ± 2δ, and a relation that assumes β
+reads ``d·cot β'/cot β`` (≈ d·(1 ∓ 4δ) at 45°), less the share the moved trace takes back
+through perspective (:func:`tilt_depth_ratio`); calibrating the
+relation with the same (tilted) probe absorbs it — that is the point of the relative method.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+from boresim.calib import laser_tolerances as tol
+from boresim.calib.lightplane import Plane
+from boresim.camera import CameraModel
+from boresim.transforms import apply
+
+Array = NDArray[np.float64]
+log = logging.getLogger(__name__)
+
+
+@dataclass
+class GrooveFailure:
+    """A groove / wear step that could not be done. Falsy; ``reason`` says why."""
+
+    reason: str
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def __bool__(self) -> bool:
+        return False
+
+
+# --------------------------------------------------------------------------- noise floor
+
+
+def depth_sigma_mm(
+    sigma_px: float, Z_mm: float, f_px: float, beta_rad: float = math.pi / 4, n_columns: int = 1
+) -> float:
+    """DESIGN.md §8: ``σ_h = √2·σ_x·Z/(f·tanθ)/√L`` with tanθ = cot β (θ from the view ray).
+
+    Parameters
+    ----------
+    sigma_px : per-column std of a stripe centre (px). Z_mm : camera–wall distance (unfolded).
+    f_px : focal length along the displacement (px). beta_rad : sheet angle to the axis.
+    n_columns : L, independent columns averaged.
+    """
+    return math.sqrt(2.0) * sigma_px * Z_mm / (f_px / math.tan(beta_rad)) / math.sqrt(n_columns)
+
+
+def tilt_depth_ratio(
+    beta_nominal_rad: float,
+    beta_actual_rad: float,
+    laser_to_wall_mm: float = 0.0,
+    camera_to_wall_mm: float = math.inf,
+) -> float:
+    """Read depth / true depth when the sheet is at β' but the relation was made at β.
+
+    First order in d/Z. A floor at depth d moves the trace by ``d·cot β'`` instead of
+    ``d·cot β``; and the trace on the nominal wall itself moves along the axis by
+    ``e = −L·(cot β' − cot β)`` (L = radial distance from the laser mirror to the wall), off
+    the point the camera looks at, which changes the perspective factor of a displacement
+    by ``e/Z`` (Z = camera–wall distance, unfolded). Together:
+    ``[cot β' − (L/Z)(cot β' − cot β)] / cot β``; L = 0 gives ``cot β'/cot β`` (≈ 1 ∓ 4δ at
+    45° for a mirror tilt δ, the sheet turning by 2δ).
+    """
+    c0 = 1.0 / math.tan(beta_nominal_rad)
+    c1 = 1.0 / math.tan(beta_actual_rad)
+    return (c1 - (laser_to_wall_mm / camera_to_wall_mm) * (c1 - c0)) / c0
+
+
+# --------------------------------------------------------------------------- triangulation
+
+
+@dataclass(frozen=True)
+class ProbeView:
+    """What one stripe frame needs for triangulation.
+
+    Attributes
+    ----------
+    camera : intrinsics. plane_cam : light plane in the (mirror-unfolded) camera frame.
+    T_bore_cam : (4, 4) — unfolded camera frame → bore frame (det −1 through one mirror;
+        frames.json ``T_bore_cam_virtual``).
+    radius_mm : nominal bore radius R (depth = r − R).
+    """
+
+    camera: CameraModel
+    plane_cam: Plane
+    T_bore_cam: Array
+    radius_mm: float
+
+
+def triangulate_bore(view: ProbeView, q_px: ArrayLike) -> Array:
+    """(N, 3) bore-frame points (mm) of stripe pixels ``q_px`` (N, 2): ray ∩ plane, unfolded."""
+    q = np.asarray(q_px, dtype=np.float64).reshape(-1, 2)
+    X = view.plane_cam.intersect_rays(view.camera.rays(q))
+    return apply(view.T_bore_cam, X)
+
+
+def cylindrical(p_bore: ArrayLike) -> tuple[Array, Array, Array]:
+    """(r, θ, z) of bore-frame points: radius (mm), azimuth from +x towards +y (rad), z."""
+    p = np.asarray(p_bore, dtype=np.float64)
+    return np.hypot(p[:, 0], p[:, 1]), np.arctan2(p[:, 1], p[:, 0]), p[:, 2].copy()
+
+
+# --------------------------------------------------------------------------- segments
+
+
+@dataclass(frozen=True)
+class Segment:
+    """A plateau of a profile along the stripe: columns ``[start, stop)`` (edges trimmed).
+
+    ``value`` is the median of the profile there (px or mm), ``n`` the columns used,
+    ``spread`` the robust std of the values.
+    """
+
+    start: int
+    stop: int
+    value: float
+    n: int
+    spread: float
+
+
+def segment_profile(
+    profile: ArrayLike,
+    *,
+    jump: float = tol.SEGMENT_JUMP_PX,
+    min_len: int = tol.MIN_SEGMENT_ROWS,
+    edge: int = tol.SEGMENT_EDGE_ROWS,
+) -> list[Segment]:
+    """Split a profile (N,) at NaN gaps and at jumps larger than ``jump`` into plateaus.
+
+    Each plateau loses ``edge`` columns at both ends (blur and shadows at step walls, seed 1
+    Fig. 4b); plateaus shorter than ``min_len`` after that are dropped.
+    """
+    x = np.asarray(profile, dtype=np.float64)
+    ok = np.isfinite(x)
+    brk = np.ones(len(x) + 1, dtype=bool)
+    brk[1:-1] = ~(ok[1:] & ok[:-1]) | (np.abs(np.diff(np.where(ok, x, 0.0))) > jump)
+    starts = np.nonzero(brk[:-1])[0]
+    out = []
+    for a in starts:
+        b = a + 1
+        while b < len(x) and not brk[b]:
+            b += 1
+        if not ok[a]:
+            continue
+        a2, b2 = a + edge, b - edge
+        if b2 - a2 < min_len:
+            continue
+        v = x[a2:b2]
+        med = float(np.median(v))
+        out.append(
+            Segment(int(a2), int(b2), med, int(b2 - a2), float(1.4826 * np.median(np.abs(v - med))))
+        )
+    return out
+
+
+# --------------------------------------------------------------------------- depth relation
+
+
+@dataclass
+class DepthRelation:
+    """``d = Σ_{k=1..K} Σ_{j=0..J} a_kj·Δ^k·ũ^j`` (mm from px), ũ = (u − u_c)/u_s.
+
+    The relation of seed 1 §4.3 with a slow dependence on the image column u: across the
+    field the wall is seen at a varying distance and obliquity (a cylinder), which changes
+    the displacement per mm by several % at the image edges (measured); ``u_degree = 0``
+    gives one relation for the whole field, as in the paper.
+
+    Attributes
+    ----------
+    coeffs : (K, J+1) a_kj (mm/px^k). u_centre, u_scale : column normalisation (px).
+    displacements_px, columns_px, depths_mm : (M,) the samples fitted.
+    residual_mm : RMS residual. sigma_coeffs : (K, J+1) std σ̂²(JᵀJ)⁻¹ (NaN with no dof).
+    notes : warnings.
+    """
+
+    coeffs: Array
+    u_centre: float
+    u_scale: float
+    displacements_px: Array
+    columns_px: Array
+    depths_mm: Array
+    residual_mm: float
+    sigma_coeffs: Array
+    notes: list[str] = field(default_factory=list)
+
+    def __bool__(self) -> bool:
+        return True
+
+    @property
+    def degree(self) -> int:
+        return int(self.coeffs.shape[0])
+
+    @property
+    def u_degree(self) -> int:
+        return int(self.coeffs.shape[1] - 1)
+
+    def depth(self, displacement_px: ArrayLike, column_px: ArrayLike | None = None) -> Array:
+        """Depth (mm) of displacements (px) seen at columns u (px; default the centre)."""
+        x = np.asarray(displacement_px, dtype=np.float64)
+        u = (
+            np.full(x.shape, self.u_centre)
+            if column_px is None
+            else np.broadcast_to(np.asarray(column_px, dtype=np.float64), x.shape)
+        )
+        un = (u - self.u_centre) / self.u_scale
+        out = np.zeros_like(x)
+        for k in range(self.degree):
+            for j in range(self.u_degree + 1):
+                out = out + self.coeffs[k, j] * x ** (k + 1) * un**j
+        return out
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "ok": True,
+            "form": "d_mm = sum_kj a_kj * dv_px**k * ((u - u_centre)/u_scale)**j, k >= 1",
+            "coeffs": self.coeffs.tolist(),
+            "sigma_coeffs": self.sigma_coeffs.tolist(),
+            "u_centre": self.u_centre,
+            "u_scale": self.u_scale,
+            "residual_mm": self.residual_mm,
+            "n_samples": int(self.depths_mm.size),
+            "levels_mm": sorted({round(float(d), 6) for d in self.depths_mm}),
+            "notes": list(self.notes),
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> DepthRelation:
+        e = np.zeros(0)
+        return cls(
+            np.asarray(d["coeffs"], float),
+            float(d["u_centre"]),
+            float(d["u_scale"]),
+            e,
+            e,
+            e,
+            float(d["residual_mm"]),
+            np.asarray(d["sigma_coeffs"], float),
+            list(d.get("notes", [])),
+        )
+
+
+def fit_depth_relation(
+    displacements_px: ArrayLike,
+    depths_mm: ArrayLike,
+    columns_px: ArrayLike | None = None,
+    *,
+    degree: int = tol.DEPTH_FIT_DEGREE,
+    u_degree: int = 0,
+    image_width: int | None = None,
+) -> DepthRelation | GrooveFailure:
+    """Least squares of :class:`DepthRelation` through samples (Δ, u, d)."""
+    x = np.asarray(displacements_px, dtype=np.float64).ravel()
+    y = np.asarray(depths_mm, dtype=np.float64).ravel()
+    u = np.zeros_like(x) if columns_px is None else np.asarray(columns_px, float).ravel()
+    ok = np.isfinite(x) & np.isfinite(y) & np.isfinite(u)
+    x, y, u = x[ok], y[ok], u[ok]
+    n_levels = len(np.unique(np.round(y, 6)[np.abs(y) > 1e-9]))
+    if n_levels < degree:
+        return GrooveFailure(
+            f"{n_levels} non-zero depth levels cannot fix a degree-{degree} relation",
+            {"depths_mm": sorted(set(y.tolist()))},
+        )
+    W = float(image_width) if image_width else max(float(np.ptp(u)), 1.0)
+    uc, us = (0.5 * (W - 1.0), 0.5 * W) if image_width else (float(np.mean(u)), W)
+    un = (u - uc) / us
+    A = np.stack([x ** (k + 1) * un**j for k in range(degree) for j in range(u_degree + 1)], axis=1)
+    coef, *_ = np.linalg.lstsq(A, y, rcond=None)
+    r = y - A @ coef
+    dof = len(x) - A.shape[1]
+    if dof > 0:
+        cov = float(r @ r / dof) * np.linalg.pinv(A.T @ A)
+        sig = np.sqrt(np.clip(np.diag(cov), 0, None))
+    else:
+        sig = np.full(A.shape[1], np.nan)
+    shape = (degree, u_degree + 1)
+    return DepthRelation(
+        coef.reshape(shape), uc, us, x, u, y, float(np.sqrt(np.mean(r * r))), sig.reshape(shape)
+    )
+
+
+def _cluster(values: Array, weights: Array, gap: float) -> list[tuple[float, float, int]]:
+    """Clusters of sorted values separated by more than ``gap``: (weighted mean, weight, n)."""
+    order = np.argsort(values)
+    v, w = values[order], weights[order]
+    out: list[tuple[float, float, int]] = []
+    start = 0
+    for i in range(1, len(v) + 1):
+        if i == len(v) or v[i] - v[i - 1] > gap:
+            vv, ww = v[start:i], w[start:i]
+            out.append((float(np.sum(vv * ww) / np.sum(ww)), float(np.sum(ww)), i - start))
+            start = i
+    return out
+
+
+def calibrate_depth_relation(
+    displacement_profiles: Sequence[ArrayLike],
+    step_depth_mm: float,
+    n_steps: int,
+    *,
+    degree: int = tol.DEPTH_FIT_DEGREE,
+    u_degree: int = 0,
+    jump_px: float = tol.SEGMENT_JUMP_PX,
+) -> DepthRelation | GrooveFailure:
+    """The depth–displacement relation from stripes across stepped grooves (seed 1 §4.3).
+
+    Parameters
+    ----------
+    displacement_profiles : per frame, (W,) displacement ``v − v_ref`` per column (px), NaN
+        where there is no stripe.
+    step_depth_mm, n_steps : the staircase (1 mm steps; 4 or 5 of them in seed 1).
+    u_degree : degree of the dependence on the column (needs frames that show the steps
+        at several columns, e.g. several probe rolls).
+
+    Plateaus (:func:`segment_profile`) of all frames are clustered by their median
+    displacement; the cluster nearest Δ = 0 is the surface (depth 0) and the next ones away
+    from it, in order, are depths ``step_depth_mm``, 2·``step_depth_mm``, ... The relation
+    is fitted to every column of every labelled plateau.
+    """
+    plats = []
+    for fi, prof in enumerate(displacement_profiles):
+        for s in segment_profile(prof, jump=jump_px):
+            plats.append((fi, s))
+    if not plats:
+        return GrooveFailure("no stripe plateau in the calibration frames")
+    vals = np.array([s.value for _, s in plats])
+    clusters = _cluster(vals, np.array([float(s.n) for _, s in plats]), jump_px)
+    centres = np.array([c[0] for c in clusters])
+    i0 = int(np.argmin(np.abs(centres)))
+    if abs(centres[i0]) > 2 * jump_px:
+        return GrooveFailure(
+            f"no plateau at the reference (nearest {centres[i0]:.2f} px): is the reference "
+            "stripe from the same probe and the smooth bore?"
+        )
+    n_left, n_right = i0, len(clusters) - i0 - 1
+    if n_left and n_right:
+        return GrooveFailure(
+            f"plateaus on both sides of the reference ({n_left} below, {n_right} above): "
+            "cannot order the steps by depth",
+            {"clusters_px": centres.tolist()},
+        )
+    sign = 1 if n_right else -1
+    notes = []
+    if max(n_left, n_right) > n_steps:
+        notes.append(
+            f"{max(n_left, n_right)} deep plateau levels for {n_steps} steps: deepest ignored"
+        )
+    xs, us, ds = [], [], []
+    for fi, s in plats:
+        level = sign * (int(np.argmin(np.abs(centres - s.value))) - i0)
+        if level > n_steps:
+            continue
+        prof = np.asarray(displacement_profiles[fi], dtype=np.float64)
+        xs.append(prof[s.start : s.stop])
+        us.append(np.arange(s.start, s.stop, dtype=np.float64))
+        ds.append(np.full(s.n, level * step_depth_mm))
+    n_levels = min(max(n_left, n_right), n_steps)
+    W = len(np.asarray(displacement_profiles[0]))
+    rel = fit_depth_relation(
+        np.concatenate(xs),
+        np.concatenate(ds),
+        np.concatenate(us),
+        degree=min(degree, max(n_levels, 1)),
+        u_degree=u_degree,
+        image_width=W,
+    )
+    if rel:
+        rel.notes.extend(notes)
+    return rel
+
+
+# --------------------------------------------------------------------------- measurements
+
+
+@dataclass
+class PlateauDepth:
+    """Depth of one plateau along a stripe, by both methods.
+
+    ``columns`` [start, stop); ``relative_mm`` from the depth relation, ``triangulated_mm``
+    from ray ∩ plane (NaN when no plane is given); ``z_mm``/``theta_rad`` where it lies
+    (bore frame, from triangulation); ``n`` columns; ``sigma_mm`` robust spread per column.
+    """
+
+    start: int
+    stop: int
+    relative_mm: float
+    triangulated_mm: float
+    z_mm: float
+    theta_rad: float
+    arc_mm: float
+    n: int
+    sigma_mm: float
+
+
+def plateau_depths(
+    v_px: ArrayLike,
+    v_ref_px: ArrayLike,
+    relation: DepthRelation | None,
+    view: ProbeView | None = None,
+    *,
+    jump_px: float = tol.SEGMENT_JUMP_PX,
+) -> list[PlateauDepth]:
+    """Plateaus of one stripe (v per column u) and their depths by both methods."""
+    v = np.asarray(v_px, dtype=np.float64)
+    dv = v - np.asarray(v_ref_px, dtype=np.float64)
+    out = []
+    u = np.arange(len(v), dtype=np.float64)
+    for s in segment_profile(dv, jump=jump_px):
+        sl = slice(s.start, s.stop)
+        if relation is not None:
+            d_col = relation.depth(dv[sl], u[sl])
+            rel, sig = float(np.median(d_col)), float(np.std(d_col))
+        else:
+            rel = sig = math.nan
+        tri = z = th = arc = math.nan
+        if view is not None:
+            q = np.stack([u[sl], v[sl]], axis=1)
+            r, theta, zz = cylindrical(triangulate_bore(view, q))
+            tri = float(np.median(r - view.radius_mm))
+            z, th = float(np.median(zz)), float(np.median(theta))
+            arc = float(abs(theta[-1] - theta[0]) * view.radius_mm)
+        out.append(PlateauDepth(s.start, s.stop, rel, tri, z, th, arc, s.n, sig))
+    return out
+
+
+# --------------------------------------------------------------------------- synthesis
+
+
+def probe_view_nominal(
+    camera: CameraModel,
+    radius_mm: float,
+    station_z_mm: float = 0.0,
+    *,
+    camera_mirror_z_mm: float = 30.0,
+    laser_mirror_z_mm: float = 80.0,
+    sheet_rotation_rad: float = 0.0,
+) -> ProbeView:
+    """The seed 1 probe unfolded (render's conventions, :mod:`boresim.render.probe`).
+
+    Virtual camera at ``(−z_cm, 0, z_cm)`` (the camera at the probe origin reflected in the
+    45° mirror at ``z_cm``) looking along +x: x_cam = −y_bore, y_cam = +z_bore (image rows
+    run along the axis), z_cam = +x_bore; improper (det −1). The sheet leaves the laser
+    mirror at ``z_lm`` on the axis along ``(sin β, 0, −cos β)`` with β = 45° +
+    ``sheet_rotation_rad``, its fan along y.
+    """
+    R_cv = np.column_stack([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    T = np.eye(4)
+    T[:3, :3] = R_cv
+    T[:3, 3] = (-camera_mirror_z_mm, 0.0, camera_mirror_z_mm + station_z_mm)
+    beta = math.pi / 4 + sheet_rotation_rad
+    d_out = np.array([math.sin(beta), 0.0, -math.cos(beta)])
+    n = np.cross(np.array([0.0, 1.0, 0.0]), d_out)
+    n /= np.linalg.norm(n)
+    p0 = np.array([0.0, 0.0, laser_mirror_z_mm + station_z_mm])
+    plane_bore = Plane(n, float(n @ p0), "bore")
+    plane_cam = plane_bore.transformed(np.linalg.inv(T), "cam")
+    return ProbeView(camera, plane_cam, T, float(radius_mm))
+
+
+def synthetic_probe_stripe(
+    view: ProbeView,
+    depth_fn: Callable[[Array, Array], Array],
+    levels_mm: Sequence[float] | None,
+    *,
+    sigma_px: float = 0.0,
+    rng: np.random.Generator | None = None,
+    n_theta: int = 20000,
+    theta_range_rad: float = 0.6,
+) -> Array:
+    """Stripe v per image column (W,) for a wall ``r = R + depth_fn(z, θ)`` (exact truth).
+
+    Independent of the measurement path: for each depth level the sheet (bore frame) meets
+    the cylinder ``r = R + level`` along ``z(θ)``; a sample is on the wall where
+    ``depth_fn(z, θ)`` equals that level; its projection through the virtual camera gives
+    (u, v), interpolated to integer columns within runs of valid samples. Columns where no
+    level is valid (step walls) are NaN. ``levels_mm=None``: a slowly varying wall (wear),
+    solved by fixed-point iteration ``r = R + depth_fn(z(r, θ), θ)``. Gaussian noise
+    ``sigma_px`` is added to v.
+    """
+    pl = view.plane_cam.transformed(view.T_bore_cam, "bore")
+    W = view.camera.image_size[0]
+    out = np.full(W, np.nan)
+    theta = np.linspace(-theta_range_rad, theta_range_rad, n_theta)
+    T_cam_bore = np.linalg.inv(view.T_bore_cam)
+    cols = np.arange(W, dtype=np.float64)
+    trig = pl.n[0] * np.cos(theta) + pl.n[1] * np.sin(theta)
+    for level in [None] if levels_mm is None else levels_mm:
+        if level is None:
+            r = np.full_like(theta, view.radius_mm)
+            for _ in range(30):
+                z = (pl.d - r * trig) / pl.n[2]
+                r = view.radius_mm + depth_fn(z, theta)
+            ok = np.ones(theta.shape, dtype=bool)
+        else:
+            r = np.full_like(theta, view.radius_mm + level)
+        z = (pl.d - r * trig) / pl.n[2]
+        p = np.stack([r * np.cos(theta), r * np.sin(theta), z], axis=1)
+        if level is not None:
+            ok = np.abs(depth_fn(z, theta) - level) < 1e-9
+        q = view.camera.project(apply(T_cam_bore, p))
+        ok &= np.all(np.isfinite(q), axis=1)
+        # runs of valid samples; u decreases with θ (x_cam = −y_bore)
+        idx = np.nonzero(ok)[0]
+        if idx.size < 2:
+            continue
+        runs = np.split(idx, np.nonzero(np.diff(idx) > 1)[0] + 1)
+        for run in runs:
+            if run.size < 2:
+                continue
+            uu, vv = q[run, 0], q[run, 1]
+            order = np.argsort(uu)
+            uu, vv = uu[order], vv[order]
+            m = (cols >= uu[0]) & (cols <= uu[-1])
+            out[m] = np.interp(cols[m], uu, vv)
+    h = view.camera.image_size[1]
+    out[(out < 0) | (out > h - 1)] = np.nan
+    if sigma_px > 0:
+        if rng is None:
+            raise ValueError("sigma_px > 0 needs an rng")
+        out = out + sigma_px * rng.standard_normal(W)
+    return out
+
+
+# --------------------------------------------------------------------------- datasets
+
+
+def _frame_view(ds: Any, frame: dict[str, Any], camera: CameraModel, radius: float) -> ProbeView:
+    plane = Plane.from_list(frame["laser"]["planes_cam"][0])
+    return ProbeView(camera, plane, np.asarray(frame["T_bore_cam_virtual"], float), radius)
+
+
+def _part_info(ds: Any) -> dict[str, Any]:
+    scene = ds.scene or {}
+    part = scene.get("part") or {}
+    if part.get("kind") == "rifled_bore":
+        return {"kind": "rifled_bore", "R": part.get("caliber_mm", 30.0) / 2.0, "part": part}
+    return {"kind": "calibration_cylinder", "R": part.get("bore_diameter_mm", 100.0) / 2.0, "part": part}
+
+
+def stripe_frames_profiles(
+    ds: Any, method: str = "steger", camera: CameraModel | None = None
+) -> list[dict[str, Any]]:
+    """Extract the stripe of every stripe frame: v per column, triangulated z, truth.
+
+    Returns one dict per frame: ``frame``, ``v`` (W,) px, ``z_mm`` (median bore z of the
+    stripe, NaN if none), ``truth_v`` (W,) and ``truth_depth`` (W,) when the dataset has
+    truth, ``result`` (the :class:`~boresim.calib.stripe.StripeCentres` or failure).
+    """
+    from boresim.calib.stripe import extract_stripe
+
+    cam = camera or ds.camera_model()
+    R = _part_info(ds)["R"]
+    out = []
+    for f in ds.of_kind("stripe"):
+        img = ds.image(f)
+        res = extract_stripe(img, method, scan="cols")
+        W = img.shape[1]
+        v = res.position_px[:, 0] if res else np.full(W, np.nan)
+        view = _frame_view(ds, f, cam, R)
+        ok = np.isfinite(v)
+        z = math.nan
+        if ok.any():
+            _, _, zz = cylindrical(triangulate_bore(view, np.stack([np.nonzero(ok)[0], v[ok]], 1)))
+            z = float(np.median(zz))
+        entry: dict[str, Any] = {"frame": f, "v": v, "z_mm": z, "result": res, "view": view}
+        try:
+            t = ds.truth(f)
+            entry["truth_v"] = np.asarray(t["stripe_px"])[0, :, 1]
+            entry["truth_depth"] = np.asarray(t["depth_mm"])[0]
+        except Exception:  # real data: no truth
+            pass
+        out.append(entry)
+    return out
