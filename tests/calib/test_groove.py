@@ -148,7 +148,7 @@ def test_mirror_tilt_depth_bias() -> None:
     rng = np.random.default_rng(14)
     nominal = G.probe_view_nominal(CAM, R)
     tilted = G.probe_view_nominal(CAM, R, sheet_rotation_rad=beta1 - beta0)
-    vref_n, rel_n = _calibrate(nominal, rng)
+    _, rel_n = _calibrate(nominal, rng)
     vref_t, rel_t = _calibrate(tilted, rng)
     cot_only = G.tilt_depth_ratio(beta0, beta1)
     # d cot β/dβ = −2 at 45°, and β turns by ∓2δ: cot β′/cot β ≈ 1 ± 4δ

@@ -49,7 +49,7 @@ def _noisy_errors(
 
 def test_crlb_constant_from_fisher_information() -> None:
     # C = sqrt(2/sqrt(pi)) from I(μ) = A²√π/(2wσ²) (continuous Gaussian, module docstring).
-    assert tol.CRLB_CONSTANT == pytest.approx(1.0623, abs=5e-5)
+    assert pytest.approx(1.0623, abs=5e-5) == tol.CRLB_CONSTANT
     # The exact Fisher information of the point-sampled profile agrees with the formula
     # (sampling at w = 2 px is fine enough that the sum equals the integral) ...
     f = S.crlb_centre_formula(W_PX, 100.0, 1.0)

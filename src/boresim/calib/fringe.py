@@ -66,6 +66,10 @@ DARK_DN = 0.0
 MIN_CONTRAST = 0.05
 #: Low modulation in absolute DN (used when the noise level is known: ~5 σ).
 MIN_MODULATION_DN = 0.0
+#: Low modulation relative to the frame: below this fraction of the 99th percentile of the
+#: modulation over the image. Rejects unlit background even when the black level is 0 (where
+#: the contrast test passes noise); a dark board square (albedo 0.15 of 0.9) keeps ~17 %.
+MIN_MODULATION_OF_PEAK = 0.05
 #: Gray/phase disagreement allowed beyond the half-width of a Gray cell, as a fraction of
 #: the margin left to the period's half-width (T/2 − cell/2): half the margin.
 GRAY_GUARD_FRACTION = 0.5
@@ -75,6 +79,10 @@ TEMPORAL_GUARD_FRACTION = 0.35
 #: Period-jump check: a pixel whose unwrapped coordinate differs from more than half of
 #: its valid 8-neighbours by more than this fraction of the period is flagged.
 JUMP_FRACTION = 0.5
+#: Isolated-region check: regions of mutually consistent pixels (neighbours within
+#: JUMP_FRACTION·T) smaller than this fraction of the largest region are flagged (a patch
+#: of misread fringe order is consistent inside and jumps at its border).
+ISOLATED_REGION_FRACTION = 0.02
 #: Widest coarse period that may wrap at the DMD edge: coordinates within this fraction of
 #: the period below 0 are read as negative (the DMD edge pixel's centre is at −0.5 + ε).
 EDGE_WRAP_FRACTION = 0.02
@@ -85,8 +93,13 @@ BLUR_GRID_PX = 0.05
 #: Moreno–Taubin homography window half-width, camera px (their paper: 47 at 1280×960...
 #: scaled to the board squares here; also clipped to the square size by the caller).
 HOMOGRAPHY_HALF_WINDOW_PX = 8
-#: Fewest valid correspondence pixels in a homography window.
+#: Fewest valid correspondence pixels in a homography window, and in each of its quadrants
+#: about the corner (a corner at the edge of the lit area would be extrapolated).
 HOMOGRAPHY_MIN_PIXELS = 20
+HOMOGRAPHY_MIN_QUADRANT_PIXELS = 4
+#: Pixels of a window farther than max(this, 4 × median) DMD px from the first fit are
+#: dropped and the homography refitted (a stray decode must not move the corner).
+HOMOGRAPHY_OUTLIER_PX = 1.0
 #: Triangulation: fixed-point iterations of the constant-u_p surface with distortion.
 TRIANGULATE_ITERATIONS = 4
 
@@ -99,6 +112,7 @@ FLAG_GRAY_DISAGREES = 8
 FLAG_TEMPORAL_DISAGREES = 16
 FLAG_PERIOD_JUMP = 32
 FLAG_NO_DATA = 64
+FLAG_ISOLATED = 128
 FLAG_NAMES = {
     FLAG_SATURATED: "saturated",
     FLAG_DARK: "dark",
@@ -107,6 +121,7 @@ FLAG_NAMES = {
     FLAG_TEMPORAL_DISAGREES: "coarse/fine period disagreement",
     FLAG_PERIOD_JUMP: "period jump vs neighbours",
     FLAG_NO_DATA: "no data (outside the other axis's mask)",
+    FLAG_ISOLATED: "isolated region (order differs from its surroundings)",
 }
 
 
@@ -314,8 +329,11 @@ def _quality_flags(
     if dark_dn > 0:
         flags[np.max(images, axis=0) < dark_dn] |= FLAG_DARK
     peak = offset + modulation
+    finite = modulation[np.isfinite(modulation)]
+    ref = float(np.percentile(finite, 99)) if finite.size else 0.0
+    floor = max(min_modulation_dn, MIN_MODULATION_OF_PEAK * ref)
     with np.errstate(invalid="ignore", divide="ignore"):
-        low = (modulation < min_modulation_dn) | ~(modulation > min_contrast * peak)
+        low = ~(modulation >= floor) | ~(modulation > min_contrast * peak)
     flags[low] |= FLAG_LOW_MODULATION
     return flags
 
@@ -609,19 +627,35 @@ def unwrap_temporal(
     )
 
 
-def period_jump_check(amap: AxisMap, period_px: float, *, fraction: float = JUMP_FRACTION) -> AxisMap:
-    """Flag pixels that jump by more than ``fraction·T`` from most of their valid neighbours.
+def period_jump_check(
+    amap: AxisMap,
+    period_px: float,
+    *,
+    fraction: float = JUMP_FRACTION,
+    region_fraction: float = ISOLATED_REGION_FRACTION,
+) -> AxisMap:
+    """Flag fringe-order errors by their jumps against the neighbourhood. Returns a new map.
 
-    A misread fringe order shows as a jump of a whole period against the neighbours; a
-    pixel is flagged when more than half of its valid 8-neighbours disagree with it (so a
-    true depth edge, where about half disagree, keeps its pixels). Returns a new map.
+    - Period jump: a pixel that differs by more than ``fraction·T`` from more than half of
+      its valid 8-neighbours (an isolated misread; at a true depth edge about half disagree
+      and the pixels are kept) gets ``FLAG_PERIOD_JUMP``.
+    - Isolated region: the pixels with no jump to any 4-neighbour are grouped into
+      4-connected regions; a region smaller than ``region_fraction`` of the largest one (a
+      patch of misread order, consistent inside, jumping at its border) gets
+      ``FLAG_ISOLATED``, and so do jump-border pixels consistent with no large region.
+      A genuinely separate small object in the scene is flagged too: lower
+      ``region_fraction`` (0 disables the check) when a scene has such parts.
     """
+    from scipy.ndimage import label
+
     x = amap.coord
-    ok = amap.mask
+    ok = amap.mask.copy()
     H, W = x.shape
+    lim = fraction * period_px
     pad = np.pad(np.where(ok, x, np.nan), 1, constant_values=np.nan)
     n_valid = np.zeros((H, W), dtype=np.int32)
     n_bad = np.zeros((H, W), dtype=np.int32)
+    bad4 = np.zeros((H, W), dtype=bool)
     for dy in (-1, 0, 1):
         for dx in (-1, 0, 1):
             if dx == 0 and dy == 0:
@@ -630,13 +664,37 @@ def period_jump_check(amap: AxisMap, period_px: float, *, fraction: float = JUMP
             v = np.isfinite(nb)
             n_valid += v
             with np.errstate(invalid="ignore"):
-                n_bad += v & (np.abs(nb - x) > fraction * period_px)
-    jump = ok & (2 * n_bad > n_valid)
-    flags = amap.flags | np.where(jump, FLAG_PERIOD_JUMP, 0).astype(np.uint8)
-    mask = ok & ~jump
+                jump = v & (np.abs(nb - x) > lim)
+            n_bad += jump
+            if dx == 0 or dy == 0:
+                bad4 |= jump
+    jump_px = ok & (2 * n_bad > n_valid)
+    isolated = np.zeros((H, W), dtype=bool)
+    if region_fraction > 0:
+        core = ok & ~bad4
+        lab, n = label(core)
+        if n > 1:
+            sizes = np.bincount(lab.ravel())[1:]
+            small = np.concatenate([[False], sizes < region_fraction * sizes.max()])
+            isolated = small[lab] & core
+            # border pixels: isolated when every consistent 4-neighbour region is small
+            border = ok & bad4 & ~jump_px
+            labp = np.pad(lab, 1)
+            xp = np.pad(np.where(ok, x, np.nan), 1, constant_values=np.nan)
+            any_big = np.zeros((H, W), dtype=bool)
+            for dy, dx in ((-1, 0), (1, 0), (0, -1), (0, 1)):
+                lb = labp[1 + dy : 1 + dy + H, 1 + dx : 1 + dx + W]
+                nb = xp[1 + dy : 1 + dy + H, 1 + dx : 1 + dx + W]
+                with np.errstate(invalid="ignore"):
+                    near = (lb > 0) & (np.abs(nb - x) <= lim)
+                any_big |= near & ~small[lb]
+            isolated |= border & ~any_big
+    flags = amap.flags | np.where(jump_px, FLAG_PERIOD_JUMP, 0).astype(np.uint8)
+    flags |= np.where(isolated, FLAG_ISOLATED, 0).astype(np.uint8)
+    mask = ok & ~jump_px & ~isolated
     return AxisMap(
         np.where(mask, x, np.nan), mask, flags, amap.modulation, amap.axis, amap.method,
-        {**amap.info, "period_jumps": int(jump.sum())},
+        {**amap.info, "period_jumps": int(jump_px.sum()), "isolated": int(isolated.sum())},
     )
 
 
@@ -1017,6 +1075,7 @@ def synthesize_fringe(
     cam_blur_px: float = 0.0,
     shading: bool = False,
     albedo: Callable[[Array], Array] | None = None,
+    gain_dn_per_e: float = 0.0,
     full_scale_dn: float | None = None,
     quantize: bool = False,
 ) -> SyntheticFringe:
@@ -1028,7 +1087,9 @@ def synthesize_fringe(
     T_cam_proj : (4, 4) projector pose in the camera frame.
     surface : a :class:`Surface` in the camera frame.
     patterns : sets to project (a "white" and "black" frame are always made as well).
-    rng : the only source of randomness (Gaussian noise σ = ``noise_dn`` per frame/pixel).
+    rng : the only source of randomness. Noise per frame and pixel: Gaussian read noise
+        ``noise_dn`` plus, with ``gain_dn_per_e`` > 0, shot noise of variance
+        ``gain·I`` (DN², the Gaussian limit of Poisson electrons; EMVA 1288).
     signal_dn : DN of a full-white pattern (times albedo and shading) above ``offset_dn``.
     proj_blur_px : projector defocus, Gaussian σ in DMD px (applied exactly to the patterns).
     cam_blur_px : camera defocus, Gaussian σ in camera px (filter of the noise-free image).
@@ -1054,7 +1115,8 @@ def synthesize_fringe(
         clean = offset_dn + sig * pattern
         if cam_blur_px > 0:
             clean = gaussian_filter(clean, cam_blur_px, mode="nearest")
-        img = clean + noise_dn * rng.standard_normal(clean.shape)
+        sd = np.sqrt(noise_dn**2 + gain_dn_per_e * np.clip(clean, 0.0, None))
+        img = clean + sd * rng.standard_normal(clean.shape)
         if full_scale_dn is not None:
             img = np.clip(img, 0.0, full_scale_dn)
         if quantize:

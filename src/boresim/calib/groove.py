@@ -392,7 +392,7 @@ def calibrate_depth_relation(
         u_degree=u_degree,
         image_width=W,
     )
-    if rel:
+    if isinstance(rel, DepthRelation):
         rel.notes.extend(notes)
     return rel
 
@@ -562,7 +562,11 @@ def _part_info(ds: Any) -> dict[str, Any]:
     part = scene.get("part") or {}
     if part.get("kind") == "rifled_bore":
         return {"kind": "rifled_bore", "R": part.get("caliber_mm", 30.0) / 2.0, "part": part}
-    return {"kind": "calibration_cylinder", "R": part.get("bore_diameter_mm", 100.0) / 2.0, "part": part}
+    return {
+        "kind": "calibration_cylinder",
+        "R": part.get("bore_diameter_mm", 100.0) / 2.0,
+        "part": part,
+    }
 
 
 def stripe_frames_profiles(
@@ -574,7 +578,7 @@ def stripe_frames_profiles(
     stripe, NaN if none), ``truth_v`` (W,) and ``truth_depth`` (W,) when the dataset has
     truth, ``result`` (the :class:`~boresim.calib.stripe.StripeCentres` or failure).
     """
-    from boresim.calib.stripe import extract_stripe
+    from boresim.calib.stripe import StripeCentres, extract_stripe
 
     cam = camera or ds.camera_model()
     R = _part_info(ds)["R"]
@@ -583,7 +587,7 @@ def stripe_frames_profiles(
         img = ds.image(f)
         res = extract_stripe(img, method, scan="cols")
         W = img.shape[1]
-        v = res.position_px[:, 0] if res else np.full(W, np.nan)
+        v = res.position_px[:, 0] if isinstance(res, StripeCentres) else np.full(W, np.nan)
         view = _frame_view(ds, f, cam, R)
         ok = np.isfinite(v)
         z = math.nan

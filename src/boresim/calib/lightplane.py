@@ -125,7 +125,7 @@ def plane_jacobian(points: ArrayLike, plane: Plane) -> Array:
 def plane_covariance(points: ArrayLike, plane: Plane, sigma_mm: float) -> Array:
     """(3, 3) ``σ²(JᵀJ)⁻¹`` of (α [rad], β [rad], d [mm]) for iid point noise σ along n."""
     J = plane_jacobian(points, plane)
-    return float(sigma_mm) ** 2 * np.linalg.inv(J.T @ J)
+    return np.asarray(float(sigma_mm) ** 2 * np.linalg.inv(J.T @ J), dtype=np.float64)
 
 
 @dataclass
@@ -405,7 +405,7 @@ def control_points(
             notes.append(f"{name}: {len(stripe)} stripe points")
             continue
         st_xy = _normalized(camera, stripe)
-        lines = []
+        lines: list[tuple[Array, Array, Array, Array] | None] = []
         for X, q in zip(rows_X, rows_q, strict=True):
             ok = np.all(np.isfinite(q), axis=1)
             if ok.sum() < tol.MIN_ROW_POINTS:
@@ -524,10 +524,10 @@ def calibrate_light_plane(
     points, fewer than ``MIN_CONTROL_POINTS``, or collinear ones) with the reason.
     """
     cp = control_points(views, camera, **options)
-    if not cp:
+    if not isinstance(cp, ControlPoints):
         return cp
     fit = fit_plane(cp.cam_mm)
-    if not fit:
+    if not isinstance(fit, PlaneFit):
         return fit
     if len(cp.cam_mm) < tol.MIN_CONTROL_POINTS:
         return LightPlaneFailure(

@@ -111,6 +111,11 @@ def fit_homography(src: Array, dst: Array) -> Array:
     return np.asarray(H / H[2, 2])
 
 
+def _apply_h(H: Array, p: Array) -> Array:
+    ph = np.concatenate([p, np.ones((len(p), 1))], axis=1) @ H.T
+    return np.asarray(ph[:, :2] / ph[:, 2:3])
+
+
 def _undistort_px(camera: CameraModel, q: Array) -> Array:
     """Pixels → ideal (undistorted) pixels through the same K."""
     xy = undistort_normalized(camera.pixels_to_normalized(q), camera.dist)
@@ -179,9 +184,21 @@ def transfer_corners(
             if camera is not None:
                 src = _undistort_px(camera, src)
                 c = _undistort_px(camera, c)
+            rel = src - c
+            quads = [(rel[:, 0] < 0) & (rel[:, 1] < 0), (rel[:, 0] >= 0) & (rel[:, 1] < 0),
+                     (rel[:, 0] < 0) & (rel[:, 1] >= 0), (rel[:, 0] >= 0) & (rel[:, 1] >= 0)]
+            if min(int(qd.sum()) for qd in quads) < fr.HOMOGRAPHY_MIN_QUADRANT_PIXELS:
+                continue
             H = fit_homography(src, dst)
-            ph = np.concatenate([src, np.ones((k, 1))], axis=1) @ H.T
-            pred = ph[:, :2] / ph[:, 2:3]
+            pred = _apply_h(H, src)
+            err = np.linalg.norm(pred - dst, axis=1)
+            keep = err <= max(fr.HOMOGRAPHY_OUTLIER_PX, 4.0 * float(np.median(err)))
+            if keep.sum() < min_pixels:
+                continue
+            if not keep.all():
+                src, dst, k = src[keep], dst[keep], int(keep.sum())
+                H = fit_homography(src, dst)
+                pred = _apply_h(H, src)
             cc = H @ np.array([c[0, 0], c[0, 1], 1.0])
             out[i] = cc[:2] / cc[2]
             support[i] = k
@@ -633,8 +650,9 @@ class ProjectorCalibration:
     camera : camera calibration (own Zhang) from the camera corners.
     projector : projector calibration (own Zhang) from the transferred corners.
     projector_opencv : the same by ``cv2.calibrateCamera`` (peer).
-    stereo : joint bundle adjustment (intrinsics fixed). stereo_opencv : cv2.stereoCalibrate.
-    projector_observations : the projector's corners. transfers : per view.
+    stereo : bundle adjustment of the pose (intrinsics fixed). stereo_joint : the same with
+    both devices' intrinsics free (refined jointly). stereo_opencv : cv2.stereoCalibrate
+    (intrinsics fixed). projector_observations : the projector's corners. transfers : per view.
     """
 
     transfer: str
@@ -643,6 +661,7 @@ class ProjectorCalibration:
     projector_opencv: Calibration
     stereo: Stereo
     stereo_opencv: Stereo
+    stereo_joint: Stereo
     projector_observations: Observations
     transfers: dict[str, CornerTransfer] = field(default_factory=dict)
     notes: list[str] = field(default_factory=list)
@@ -659,6 +678,7 @@ class ProjectorCalibration:
             "projector_opencv": self.projector_opencv.to_dict(include_observations=False),
             "stereo": self.stereo.to_dict(),
             "stereo_opencv": self.stereo_opencv.to_dict(),
+            "stereo_joint": self.stereo_joint.to_dict(),
             "projector_observations": self.projector_observations.to_dict(),
             "notes": list(self.notes),
         }
@@ -716,12 +736,20 @@ def calibrate_projector(
             [cam_poses[v] for v in common], [prj_poses[v] for v in common],
         )
         stereo_cv = stereo_calibrate_opencv(cobs, pobs2, cam.camera, prj.camera)
+        stereo_joint = stereo_calibrate(
+            cobs, pobs2, cam.camera, prj.camera,
+            [cam_poses[v] for v in common], [prj_poses[v] for v in common],
+            free_intrinsics=True, flags=flags,
+        )
+        if stereo_joint:
+            stereo_joint.method = "joint-intrinsics"
     else:
         why = cam.reason if not cam else getattr(prj, "reason", "projector calibration failed")
         stereo = StereoFailure("joint", f"no stereo: {why}")
         stereo_cv = StereoFailure("opencv", f"no stereo: {why}")
+        stereo_joint = StereoFailure("joint-intrinsics", f"no stereo: {why}")
     return ProjectorCalibration(
-        transfer, cam, prj, prj_cv, stereo, stereo_cv, pobs, transfers, notes
+        transfer, cam, prj, prj_cv, stereo, stereo_cv, stereo_joint, pobs, transfers, notes
     )
 
 

@@ -491,7 +491,12 @@ def _estimate_width(
 
 
 def _gather(
-    padded: NDArray[np.float32], pad: int, rows: Array, cols: Array, dr: Array, dc: Array
+    padded: NDArray[Any],
+    pad: int,
+    rows: NDArray[Any],
+    cols: NDArray[Any],
+    dr: NDArray[Any],
+    dc: NDArray[Any],
 ) -> Array:
     """Patches ``padded[rows + dr, cols + dc]`` of shape (N, len(dr), len(dc)), float64."""
     ri = (rows[:, None] + pad + dr[None, :]).astype(np.intp)
@@ -500,7 +505,7 @@ def _gather(
 
 
 def _derivatives_band(
-    padded: NDArray[np.float32], pad: int, rows: Array, cols: Array, kern: _Kernels
+    padded: NDArray[Any], pad: int, rows: NDArray[Any], cols: NDArray[Any], kern: _Kernels
 ) -> dict[str, Array]:
     """Gaussian derivatives at the 2·_BAND_HALF + 1 pixels around each (row, col): (N, 5)."""
     from numpy.lib.stride_tricks import sliding_window_view
@@ -615,7 +620,7 @@ def _steger_solve(
 
 
 def _window_profiles(
-    padded: NDArray[np.float32], pad: int, rows: Array, centre: Array, half: int
+    padded: NDArray[Any], pad: int, rows: NDArray[Any], centre: NDArray[Any], half: int
 ) -> tuple[Array, Array]:
     """Profiles along the scan line in ``centre ± half`` (N, 2h+1) and their pixel offsets."""
     dc = np.arange(-half, half + 1)
@@ -625,7 +630,7 @@ def _window_profiles(
 
 
 def _centroid(
-    padded: NDArray[np.float32], pad: int, rows: Array, c0: Array, bg: Array, half: int
+    padded: NDArray[Any], pad: int, rows: NDArray[Any], c0: NDArray[Any], bg: Array, half: int
 ) -> tuple[Array, Array]:
     pos = c0.astype(np.float64)
     wvar = np.full(rows.shape, np.nan)
@@ -644,7 +649,7 @@ def _centroid(
 
 
 def _gauss3(
-    padded: NDArray[np.float32], pad: int, rows: Array, c0: Array, bg: Array
+    padded: NDArray[Any], pad: int, rows: NDArray[Any], c0: NDArray[Any], bg: Array
 ) -> tuple[Array, Array]:
     P, _ = _window_profiles(padded, pad, rows, c0, 2)
     P = P - bg[:, None]
@@ -661,9 +666,9 @@ def _gauss3(
 
 
 def _gauss_fit(
-    padded: NDArray[np.float32],
+    padded: NDArray[Any],
     pad: int,
-    rows: Array,
+    rows: NDArray[Any],
     init: Array,
     bg: Array,
     amp0: Array,
@@ -904,7 +909,7 @@ def extract_stripe(
 # --------------------------------------------------------------------------- evaluation
 
 
-def centre_errors(result: StripeCentres, truth: ArrayLike | Sequence[ArrayLike]) -> Array:
+def centre_errors(result: StripeCentres, truth: Any) -> Array:
     """Errors (L, K) px of the centres against truth centrelines, along the scan line.
 
     Parameters
@@ -920,11 +925,12 @@ def centre_errors(result: StripeCentres, truth: ArrayLike | Sequence[ArrayLike])
         and truth.shape == result.position_px.shape
     ):
         return result.position_px - truth
-    lines = (
-        [np.asarray(truth, dtype=np.float64)]
-        if np.ndim(truth) == 2
-        else [np.asarray(t, dtype=np.float64) for t in truth]
-    )
+    if isinstance(truth, np.ndarray) and truth.ndim == 2:
+        lines = [np.asarray(truth, dtype=np.float64)]
+    elif isinstance(truth, np.ndarray):
+        lines = [np.asarray(t, dtype=np.float64) for t in truth]
+    else:
+        lines = [np.asarray(t, dtype=np.float64) for t in truth]
     out = np.full(result.position_px.shape, np.nan)
     for k, poly in enumerate(lines[: result.n_lines]):
         poly = poly[np.all(np.isfinite(poly), axis=1)]
@@ -935,5 +941,9 @@ def centre_errors(result: StripeCentres, truth: ArrayLike | Sequence[ArrayLike])
         order = np.argsort(along)
         along, across = along[order], across[order]
         t = np.interp(result.line_px, along, across, left=np.nan, right=np.nan)
+        # no truth across gaps (shadows): only within 1 px of a truth sample
+        j = np.clip(np.searchsorted(along, result.line_px), 1, len(along) - 1)
+        near = np.minimum(np.abs(along[j] - result.line_px), np.abs(along[j - 1] - result.line_px))
+        t = np.where(near <= 1.0, t, np.nan)
         out[:, k] = result.position_px[:, k] - t
     return out
