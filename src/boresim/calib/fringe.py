@@ -16,7 +16,7 @@ Patterns are functions of the continuous ``x`` with values in [0, 1]; they mirro
 Decoding returns the *period fraction* ``frac = x/T mod 1`` (the sinusoid's phase is
 ``2π·frac``). Trapezoid: intensity ratio ``r = (I_med − I_min)/(I_max − I_min)`` in the
 region (one of six) named by which image is largest and which smallest; the ramp value
-``2·round(N/2) + (−1)^(N+1)·r`` of Huang et al. (region N = 1..6) is ``6·frac`` here, read
+``2·round((N−1)/2) + (−1)^(N+1)·r`` of Huang et al. (region N = 1..6, round half up) is ``6·frac`` here, read
 from a table derived from the pattern definition itself, so decoder and patterns cannot
 drift apart. Sinusoid: least squares on ``I_k = a + b·cos(φ − δ_k)``, which attains the
 Cramér–Rao bound ``σ_φ = (σ/b)·√(2/N)`` (DESIGN.md §8).

@@ -9,6 +9,7 @@ an OpenCV FileStorage YAML next to it. Nothing heavy is imported at module level
 from __future__ import annotations
 
 import argparse
+import importlib
 import sys
 from typing import Any
 
@@ -74,10 +75,18 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="per-image guard of the corner detector (0: no guard)",
     )
     cam.set_defaults(_calibrate="camera")
-    for name, what in (("laser", "laser light plane(s)"), ("projector", "projector")):
-        sp = sub.add_parser(name, help=f"{what} (not implemented yet)")
-        sp.add_argument("args", nargs="*")
-        sp.set_defaults(_calibrate=name)
+    for name, module, what in (
+        ("laser", "calibrate_laser", "laser: the depth-displacement relation and light plane"),
+        ("projector", "calibrate_projector", "projector intrinsics and camera-projector pose"),
+    ):
+        sp = sub.add_parser(name, help=what, description=what)
+        try:
+            mod = importlib.import_module(f"boresim.commands.{module}")
+        except ImportError:
+            sp.add_argument("args", nargs="*")
+        else:
+            mod.add_arguments(sp)
+        sp.set_defaults(_calibrate=name, _module=module)
 
 
 def run(args: argparse.Namespace) -> int:
@@ -87,7 +96,11 @@ def run(args: argparse.Namespace) -> int:
     if target is None:
         raise UsageError("say what to calibrate: camera, laser or projector")
     if target != "camera":
-        raise UsageError(f"'calibrate {target}' is not implemented yet")
+        try:
+            mod = importlib.import_module(f"boresim.commands.{args._module}")
+        except ImportError:
+            raise UsageError(f"'calibrate {target}' is not available in this build") from None
+        return int(mod.run(args) or 0)
     return _run_camera(args)
 
 
