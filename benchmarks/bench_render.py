@@ -1,6 +1,6 @@
 """Render benchmark: seconds per frame, render noise vs sensor noise, LLVM vs scalar.
 
-Run: ``.venv/bin/python benchmarks/bench_render.py [--spp 16 64] [--quick]``. Prints figures;
+Run: ``.venv/bin/python benchmarks/bench_render.py [--spp 16] [--quick]``. Prints figures;
 asserts nothing (tests assert correctness, this measures speed).
 """
 
@@ -19,6 +19,7 @@ import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
 SEED1 = REPO / "scenes" / "seed1_checkerboard.toml"
+SEED1_CYL = REPO / "scenes" / "seed1_cylinder.toml"
 
 
 def _seed1_scene():  # type: ignore[no-untyped-def]
@@ -27,28 +28,33 @@ def _seed1_scene():  # type: ignore[no-untyped-def]
     return load_scene(SEED1)
 
 
-def render_noise(spp: int, variant: str) -> dict[str, float]:
-    """Time one 1392×1040 checkerboard frame and compare render noise with sensor noise."""
-    from boresim.render.checkerboard import CheckerboardSource
+def render_noise(spp: int, variant: str, edge_spp: int | None) -> dict[str, float]:
+    """Time one 1392×1040 checkerboard frame (first pass at ``spp``, edge pixels at
+    ``edge_spp``) and compare render noise with sensor noise on the edge pixels (the
+    analytic edge mask: the only pixels with render noise)."""
+    from boresim.render.checkerboard import CheckerboardSource, edge_pixel_mask
     from boresim.render.noise import temporal_noise_dn
 
     scene = _seed1_scene()
-    src = CheckerboardSource()
+    src = CheckerboardSource(edge_spp=edge_spp)
     spec = src.specs(scene)[0]
     imgs, times = [], []
-    for seed in (1, 2):
+    for seed in (1, 2, 3):
         spec.params.update(spp=spp, render_seed=seed)
         t = time.perf_counter()
         imgs.append(src.render(scene, spec, variant).photons.astype(np.float64))
         times.append(time.perf_counter() - t)
+    imgs = imgs[1:]  # the first render includes kernel compilation
     s = scene.camera.sensor
     to_dn = s.quantum_efficiency * s.gain_dn_per_e
     render_std = np.abs(imgs[0] - imgs[1]) / np.sqrt(2.0) * to_dn  # per pixel, DN
     sensor_std = temporal_noise_dn(0.5 * (imgs[0] + imgs[1]), s, scene.camera.exposure_s)
-    edge = render_std > 1e-6
+    T = scene.trajectory.target_poses[0].matrix()
+    edge = edge_pixel_mask(scene.target, scene.camera.model(), T)  # type: ignore[arg-type]
     return {
         "spp": spp,
-        "s_per_frame": min(times),
+        "edge_spp": edge_spp or 0,
+        "s_per_frame": min(times[1:]),
         "first_frame_s": times[0],
         "edge_pixel_fraction": float(edge.mean()),
         "render_std_dn_edge_rms": float(np.sqrt(np.mean(render_std[edge] ** 2))),
@@ -64,7 +70,8 @@ from boresim.render.checkerboard import CheckerboardSource
 from boresim.scene import load_scene
 scene = load_scene(sys.argv[1], ["camera.image_size=[348,260]", "camera.fx_px=492.6",
     "camera.fy_px=493.5", "camera.cx_px=166.5", "camera.cy_px=135.8"])
-src = CheckerboardSource(); spec = src.specs(scene)[0]; spec.params.update(spp=4)
+src = CheckerboardSource(edge_spp=None); spec = src.specs(scene)[0]
+spec.params.update(spp=4)
 src.render(scene, spec, sys.argv[2])  # compile / warm up
 t = time.perf_counter(); src.render(scene, spec, sys.argv[2]); dt = time.perf_counter() - t
 print(json.dumps({"variant": sys.argv[2], "s": dt, "samples_per_s": 348 * 260 * 4 / dt}))
@@ -84,51 +91,86 @@ def variant_speed(variant: str) -> dict[str, float]:
 
 
 def seed1_set(variant: str) -> float:
+    """The seed 1 calibration set: the 15 checkerboards and the 20 stripe frames of the
+    presets, rendered to datasets (noise, PNG and truth written) as ``boresim render`` does."""
     from boresim.render.pipeline import render_dataset
+    from boresim.scene import load_scene
 
-    scene = _seed1_scene()
-    with tempfile.TemporaryDirectory() as d:
+    total = 0.0
+    for path in (SEED1, SEED1_CYL):
+        scene = load_scene(path)
+        with tempfile.TemporaryDirectory() as d:
+            t = time.perf_counter()
+            report = render_dataset(scene, d, variant=variant)
+            dt = time.perf_counter() - t
+        total += dt
+        print(
+            f"  {path.name}: {len(report.rendered)} frames 1392x1040 in {dt:.1f} s "
+            f"({dt / len(report.rendered):.2f} s/frame)"
+        )
+    print(f"seed 1 calibration set (15 checkerboards + 20 stripes): {total:.1f} s")
+    return total
+
+
+def stripe_noise(variant: str, spp: int, band_spp: int | None, station: int = 5) -> None:
+    """Seconds per 1392×1040 stripe frame of the seed 1 cylinder preset (first pass at
+    ``spp``, stripe band at ``band_spp``) and render vs sensor noise on the stripe pixels
+    (mean photons above 5 % of the frame's peak)."""
+    from boresim.render.noise import temporal_noise_dn
+    from boresim.render.stripe import StripeSource
+    from boresim.scene import load_scene
+
+    scene = load_scene(SEED1_CYL)
+    src = StripeSource(band_spp=band_spp)
+    spec = src.specs(scene)[station]
+    imgs, times = [], []
+    for seed in (1, 2, 3):
+        spec.params.update(spp=spp, render_seed=seed)
         t = time.perf_counter()
-        report = render_dataset(scene, d, variant=variant)
-        dt = time.perf_counter() - t
+        imgs.append(src.render(scene, spec, variant).photons.astype(np.float64))
+        times.append(time.perf_counter() - t)
+    a, b = imgs[1:]
+    s, t_exp = scene.camera.sensor, scene.camera.exposure_s
+    m = 0.5 * (a + b)
+    band = m > 0.05 * m.max()
+    r = np.abs(a - b) / np.sqrt(2.0) * s.quantum_efficiency * s.gain_dn_per_e
+    n = temporal_noise_dn(m, s, t_exp)
+    rr, nn = float(np.sqrt(np.mean(r[band] ** 2))), float(np.sqrt(np.mean(n[band] ** 2)))
     print(
-        f"seed 1 calibration set: {len(report.rendered)} checkerboards 1392x1040 at "
-        f"{scene.render.spp} spp in {dt:.1f} s ({dt / len(report.rendered):.2f} s/frame)"
-    )
-    return dt
-
-
-def stripe_frames(variant: str, spp: int) -> None:
-    try:
-        from boresim.render import stripe
-    except ImportError:
-        print("stripe: boresim.render.stripe not available")
-        return
-    t = time.perf_counter()
-    stripe.render_benchmark_frame(variant, spp=spp)
-    t1 = time.perf_counter()
-    stripe.render_benchmark_frame(variant, spp=spp)
-    t2 = time.perf_counter()
-    print(
-        f"stripe frame 1392x1040 at {spp} spp: {t2 - t1:.2f} s (first {t1 - t:.2f} s); "
-        f"20 frames ≈ {20 * (t2 - t1):.0f} s"
+        f"stripe 1392x1040 (seed1_cylinder station {station}) {spp} spp + band {band_spp} spp: "
+        f"{min(times[1:]):.2f} s/frame (first {times[0]:.2f} s); peak {m.max():.0f} photons "
+        f"= {100 * m.max() * s.quantum_efficiency / s.full_well_e:.0f} % of full well; render "
+        f"noise on stripe pixels ({int(band.sum())} px) {rr:.3f} DN RMS vs sensor {nn:.3f} DN "
+        f"(ratio {rr / nn:.3f})"
     )
 
 
 def main() -> None:
     ap = argparse.ArgumentParser()
-    ap.add_argument("--spp", type=int, nargs="+", default=[16, 64])
+    ap.add_argument(
+        "--spp",
+        type=int,
+        nargs="+",
+        default=[16],
+        help="one-pass checkerboard spp to compare with the two-pass default",
+    )
     ap.add_argument("--quick", action="store_true", help="skip the seed-1 set and stripes")
+    ap.add_argument("--no-checkerboard", action="store_true", help="skip the checkerboard noise")
     args = ap.parse_args()
+    from boresim.render.checkerboard import EDGE_SPP
+    from boresim.render.stripe import BAND_SPP
     from boresim.render.variant import choose_variant, versions
 
     variant = choose_variant()
     print("versions:", versions(variant))
-    for spp in args.spp:
-        r = render_noise(spp, variant)
+    preset = _seed1_scene().render.spp
+    runs = [] if args.no_checkerboard else [(preset, EDGE_SPP)] + [(s, None) for s in args.spp]
+    for spp, edge_spp in runs:
+        r = render_noise(spp, variant, edge_spp)
         ratio = r["render_std_dn_edge_rms"] / r["sensor_std_dn_edge_rms"]
+        how = f"{spp} spp + edges {edge_spp} spp" if edge_spp else f"{spp} spp one pass"
         print(
-            f"checkerboard 1392x1040 {spp:4d} spp: {r['s_per_frame']:.2f} s/frame; render "
+            f"checkerboard 1392x1040 {how}: {r['s_per_frame']:.2f} s/frame; render "
             f"noise on edge pixels ({100 * r['edge_pixel_fraction']:.1f} % of pixels) "
             f"{r['render_std_dn_edge_rms']:.2f} DN RMS vs sensor {r['sensor_std_dn_edge_rms']:.2f}"
             f" DN (ratio {ratio:.2f}); whole image {r['render_std_dn_all_rms']:.3f} vs "
@@ -143,8 +185,10 @@ def main() -> None:
         "348x260, 4 spp)"
     )
     if not args.quick:
+        from boresim.scene import load_scene
+
+        stripe_noise(variant, load_scene(SEED1_CYL).render.spp, BAND_SPP)
         seed1_set(variant)
-        stripe_frames(variant, 16)
 
 
 if __name__ == "__main__":

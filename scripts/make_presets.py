@@ -1,7 +1,8 @@
 """Regenerate scenes/*.toml (the presets). Run: .venv/bin/python scripts/make_presets.py
 
-Board poses are drawn once from a fixed seed and kept only if every inner corner projects
-at least 30 px inside the image, so the presets are reproducible and fully in view.
+Board poses are drawn once from a fixed seed and kept only if the whole board (inner corners,
+outer squares and half the border) projects at least 30 px inside the image, so the presets
+are reproducible and the detector sees every board.
 """
 
 from __future__ import annotations
@@ -16,6 +17,7 @@ from boresim.scene import (
     Checkerboard,
     Crack,
     Laser,
+    Lighting,
     Mirror,
     PatternSet,
     Pit,
@@ -23,6 +25,7 @@ from boresim.scene import (
     Probe,
     ProbeScan,
     Projector,
+    RenderSettings,
     RifledBore,
     Scene,
     Scratch,
@@ -34,6 +37,9 @@ from boresim.scene import (
 from boresim.transforms import apply, euler_xyz_deg
 
 OUT = Path(__file__).resolve().parent.parent / "scenes"
+#: first-pass samples per pixel (render noise measured in docs/rendering.md, "Speed")
+CHECKER_SPP = 1
+STRIPE_SPP = 1
 
 
 def board_poses(
@@ -51,6 +57,13 @@ def board_poses(
         [[i * board.square_mm, j * board.square_mm, 0.0] for j in range(ny) for i in range(nx)]
     )
     centre = obj.mean(axis=0)
+    # The detector needs the outer squares and a light margin around them in view: check the
+    # board outline half-way into the border, not only the inner corners.
+    s, b = board.square_mm, board.square_mm + board.border_mm / 2
+    outline = np.array(
+        [[x, y, 0.0] for x in np.linspace(-b, nx * s - s + b, 9) for y in (-b, ny * s - s + b)]
+        + [[x, y, 0.0] for y in np.linspace(-b, ny * s - s + b, 9) for x in (-b, nx * s - s + b)]
+    )
     w, h = camera.image_size
     out: list[Pose] = []
     while len(out) < n:
@@ -65,7 +78,7 @@ def board_poses(
             rotation_deg=(round(rx, 3), round(ry, 3), round(rz, 3)),
             translation_mm=tuple(round(float(a), 3) for a in c - R @ centre),  # type: ignore[arg-type]
         )
-        q = model.project(apply(pose.matrix(), obj))
+        q = model.project(apply(pose.matrix(), np.vstack([obj, outline])))
         if (q.min(axis=0) > margin_px).all() and (
             q.max(axis=0) < [w - margin_px, h - margin_px]
         ).all():
@@ -85,7 +98,11 @@ def main() -> None:
             seed=1,
             camera=cam,
             target=board,
+            # light squares (ρ = 0.85) ≈ 68 % of full well at f/8, 10 ms (docs/rendering.md)
+            lighting=Lighting(radiance_w_m2_sr=5.0, wavelength_nm=550.0),
             trajectory=Trajectory(target_poses=board_poses(15, cam, board, (85, 110), 25, rng)),
+            # first pass; pixels on board edges get a second pass (CheckerboardSource.edge_spp)
+            render=RenderSettings(spp=CHECKER_SPP),
         ),
         OUT / "seed1_checkerboard.toml",
     )
@@ -97,9 +114,13 @@ def main() -> None:
             seed=1,
             part=CalibrationCylinder(),
             probe=Probe(),
-            camera=cam,
+            # 250 mW over a 90° fan (seed 1): f/11 and 35 µs put the stripe peak at ≈ 63 % of
+            # full well (10 ms at f/8 would be ≈ 1.6e7 photons, 350x full well)
+            camera=cam.model_copy(update={"f_number": 11.0, "exposure_s": 35e-6}),
             laser=Laser(power_mw=250.0),
             trajectory=Trajectory(probe_scan=ProbeScan(z_start_mm=0.0, z_step_mm=13.0, count=20)),
+            # first pass; the stripe band gets a second pass (StripeSource.band_spp)
+            render=RenderSettings(spp=STRIPE_SPP),
         ),
         OUT / "seed1_cylinder.toml",
     )
@@ -149,6 +170,7 @@ def main() -> None:
         cx_px=442.81141,
         cy_px=143.97243,
         dist=(-0.44429, 0.48021, 0.00267, 0.00165, 0.0),
+        exposure_s=0.006,  # light squares ≈ 60 % of full well (10 ms saturates them)
         sensor=Sensor(
             quantum_efficiency=0.5,
             gain_dn_per_e=0.1,
@@ -177,6 +199,7 @@ def main() -> None:
                 ],
             ),
             target=board2,
+            lighting=Lighting(radiance_w_m2_sr=5.0, wavelength_nm=550.0),
             trajectory=Trajectory(target_poses=board_poses(20, cam2, board2, (380, 450), 20, rng)),
         ),
         OUT / "seed2_projector_camera.toml",

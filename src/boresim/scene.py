@@ -521,6 +521,9 @@ class Camera(Model):
     exposure_s: PosFloat = 0.01
     aperture_radius_mm: NonNegFloat = 0.0
     focus_distance_mm: PosFloat | None = None
+    #: f-number of the radiometric pupil of a pinhole render (``aperture_radius_mm = 0``):
+    #: sets the photon budget only; the image stays sharp. Ignored with a thin lens.
+    f_number: PosFloat = 8.0
     sensor: Sensor = Field(default_factory=Sensor)
 
     _dist = field_validator("dist", mode="before")(_five_coefficients)
@@ -697,6 +700,15 @@ class Trajectory(Model):
         return out
 
 
+class Lighting(Model):
+    """Illumination of checkerboard and flat-field frames: a uniform environment of
+    ``radiance_w_m2_sr`` (W·m⁻²·sr⁻¹) at ``wavelength_nm`` (the photon energy of white
+    light). A diffuse face of reflectance ρ then has radiance ρ·L (docs/rendering.md)."""
+
+    radiance_w_m2_sr: PosFloat = 5.0
+    wavelength_nm: Annotated[float, Field(gt=200, lt=2000)] = 550.0
+
+
 # --------------------------------------------------------------------------- settings
 
 
@@ -732,6 +744,7 @@ class Scene(Model):
     laser: Laser | None = None
     projector: Projector | None = None
     target: Target | None = None
+    lighting: Lighting | None = None
     trajectory: Trajectory = Field(default_factory=Trajectory)
     render: RenderSettings = Field(default_factory=RenderSettings)
     mesh: MeshSettings = Field(default_factory=MeshSettings)

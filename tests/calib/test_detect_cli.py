@@ -176,4 +176,6 @@ def test_cli_failure_exit_codes(
     assert main(["calibrate", "camera", str(tmp_path / "nope"), "-o", "x.json"]) == 2
     assert main(["calibrate", "camera", str(dataset), "--board", "9x6", "-o", "x.json"]) == 2
     assert main(["calibrate", "laser", str(dataset)]) == 2
-    assert main(["calibrate", "projector"]) == 2
+    with pytest.raises(SystemExit) as stop:  # argparse: the dataset argument is required
+        main(["calibrate", "projector"])
+    assert stop.value.code == 2

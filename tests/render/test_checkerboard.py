@@ -103,7 +103,7 @@ def _reference_patch(scene, T_cam_target, u0, v0, size, n_sub, src):
         ((i + j) % 2 == 0) & (i >= 0) & (i < board.squares[0]) & (j >= 0) & (j < board.squares[1])
     )
     rho = np.where(dark, src.reflectance_dark, src.reflectance_light)
-    L = (rho * src.radiance_w_m2_sr).reshape(size, n_sub, size, n_sub)
+    L = (rho * src.light(scene)[0]).reshape(size, n_sub, size, n_sub)
     return L.mean(axis=(1, 3))
 
 
@@ -231,3 +231,59 @@ def test_photons_scale_with_exposure(variant):
     assert np.allclose(b, a / 4, rtol=1e-5)
     s2 = Scene(**{**scene.model_dump(), "render": RenderSettings(spp=4)})
     assert s2.render.spp == 4
+
+
+def test_edge_pass_matches_single_pass_and_mask_is_complete(variant):
+    """Two-pass render (few samples, then edge pixels at edge_spp) agrees with a one-pass
+    render; every pixel a board edge touches is in the analytic edge mask."""
+    from boresim.render.checkerboard import edge_pixel_mask
+
+    scene = checkerboard_scene(n_poses=1, spp=64)
+    (spec,) = CheckerboardSource().specs(scene)
+    spec.params["render_seed"] = 3
+    one = CheckerboardSource(edge_spp=None)
+    ref = one.render(scene, spec, variant)
+    T = scene.trajectory.target_poses[0].matrix()
+    mask = edge_pixel_mask(scene.target, scene.camera.model(), T)
+    impure = ~one._pure(
+        scene, np.array(np.asarray(_radiance_of(one, scene, spec, variant)), dtype=np.float64)
+    )
+    assert impure.any() and not (impure & ~mask).any()
+    spec.params["spp"] = 1
+    two = CheckerboardSource(edge_spp=256).render(scene, spec, variant)
+    assert two.meta["edge_pixels"] >= mask.sum() and two.meta["edge_spp"] == 256
+    off = ~mask
+    assert np.allclose(two.photons[off], ref.photons[off], rtol=1e-5)
+    contrast = float(ref.photons.max())
+    diff = (two.photons[mask] - ref.photons[mask]) / contrast
+    assert abs(diff.mean()) < 2e-3 and diff.std() < 0.03
+
+
+def _radiance_of(src, scene, spec, variant):
+    import mitsuba as mi
+
+    from boresim.render.variant import set_variant
+
+    set_variant(variant)
+    img = np.array(mi.render(mi.load_dict(src.scene_dict(scene, spec, mi)), spp=64))
+    return img.mean(axis=-1) if img.ndim == 3 else img
+
+
+def test_f_number_and_lighting_set_the_photon_budget(variant):
+    """Weak light is fewer photons: f/16 gives 1/4 of f/8; half the radiance, half."""
+    from boresim.scene import Lighting
+
+    scene = checkerboard_scene(n_poses=1, spp=1)
+    (spec,) = CheckerboardSource(edge_spp=None).specs(scene)
+    spec.params["render_seed"] = 1
+    src = CheckerboardSource(edge_spp=None)
+    a = src.render(scene, spec, variant).photons
+    cam16 = scene.camera.model_copy(update={"f_number": 16.0})
+    b = src.render(scene.model_copy(update={"camera": cam16}), spec, variant).photons
+    assert np.allclose(b, a / 4, rtol=1e-5)
+    dim = scene.model_copy(update={"lighting": Lighting(radiance_w_m2_sr=2.5)})
+    c = src.render(dim, spec, variant)
+    assert np.allclose(c.photons, a / 2, rtol=1e-5)
+    assert c.meta["light"]["radiance_w_m2_sr"] == 2.5
+    with pytest.raises(ValueError):
+        scene.camera.model_copy().__class__(**{**scene.camera.model_dump(), "f_number": 0.0})

@@ -6,6 +6,7 @@ returns the report. The CLI (``boresim demo``) prints it; nothing here prints.
 
 from __future__ import annotations
 
+import functools
 import logging
 import time
 from collections.abc import Callable
@@ -59,18 +60,120 @@ def step_build(ctx: DemoContext) -> Section:
         if f["kind"] == "land":
             continue
         z0, z1 = f["z_mm"]
-        rows.append([f["id"], f["kind"], f.get("orientation", ""), f"{z0:.1f}–{z1:.1f}",
-                     f"{f['width_mm']:.3f}", f"{f['depth_mm']:.3f}"])
+        rows.append(
+            [
+                f["id"],
+                f["kind"],
+                f.get("orientation", ""),
+                f"{z0:.1f}–{z1:.1f}",
+                f"{f['width_mm']:.3f}",
+                f"{f['depth_mm']:.3f}",
+            ]
+        )
     return Section(
         "Calibration cylinder (seed 1 §3.1): features, exact",
         ["feature", "kind", "orientation", "z (mm)", "width (mm)", "depth (mm)"],
         rows,
-        [f"bore {scene.part.bore_diameter_mm:g} mm, volume {part['volume_mm3']:.1f} mm³;"  # type: ignore[union-attr]
-         f" {'cached' if geo.cached else 'built'} → {ctx.out / 'cylinder'}"],
+        [
+            f"bore {scene.part.bore_diameter_mm:g} mm, volume {part['volume_mm3']:.1f} mm³;"  # type: ignore[union-attr]
+            f" {'cached' if geo.cached else 'built'} → {ctx.out / 'cylinder'}"
+        ],
     )
 
 
-STEPS: list[Callable[[DemoContext], Section]] = [step_build]
+def _small(scene: Scene, scale: int) -> Scene:
+    """The scene at 1/scale resolution (intrinsics scaled, pixel centres kept aligned)."""
+    c = scene.camera
+    w, h = c.image_size
+    ov = [
+        f"camera.image_size=[{w // scale}, {h // scale}]",
+        f"camera.fx_px={c.fx_px / scale}",
+        f"camera.fy_px={c.fy_px / scale}",
+        f"camera.cx_px={(c.cx_px + 0.5) / scale - 0.5}",
+        f"camera.cy_px={(c.cy_px + 0.5) / scale - 0.5}",
+    ]
+    from boresim.scene import apply_overrides, scene_from_dict, scene_to_dict
+
+    return scene_from_dict(apply_overrides(scene_to_dict(scene), ov))
+
+
+def _render(ctx: DemoContext, scene: Scene, name: str) -> Path:
+    from boresim.render.pipeline import render_dataset
+
+    out = ctx.out / name
+    report = render_dataset(scene, out)
+    log.info(
+        "%s: %d rendered, %d reused (%s)", name, report.rendered, report.skipped, report.variant
+    )
+    ctx.results.setdefault("variant", report.variant)
+    return out
+
+
+def step_camera(ctx: DemoContext) -> Section:
+    """Seed 1 §4.1: render the 15-pose board set, calibrate on 14 poses, check on the 15th."""
+    from boresim.calib import calibrate_camera, calibrate_with_holdout, evaluate
+    from boresim.calib.io import load_observations
+    from boresim.calib.presets import SEED1_TABLE1
+
+    scene = _scene(ctx, "seed1_checkerboard")
+    if ctx.fast:
+        scene = _small(scene, 2)
+    ds = _render(ctx, scene, "checkerboard")
+    loaded = load_observations(ds)
+    obs = loaded.observations
+    truth = scene.camera.model()
+    header = ["", "true"]
+    cols: dict[str, list[str]] = {}
+    notes = [f"boards found in {obs.n_views} of {len(scene.trajectory.target_poses)} images"]
+    evals = {}
+    for method in ("zhang", "tsai", "opencv"):
+        res, held = calibrate_with_holdout(obs, functools.partial(calibrate_camera, method=method))
+        if not res:
+            notes.append(f"{method}: failed: {res.reason}")  # type: ignore[union-attr]
+            continue
+        ev = evaluate(truth, res, holdout=held)  # type: ignore[arg-type]
+        evals[method] = ev
+        header += [method, f"{method} error"]
+        for n in ("fx", "fy", "cx", "cy"):
+            e = ev.params[n]
+            cols.setdefault(n, []).extend([f"{e.calibrated:.3f}", f"{100 * e.rel_error:+.3f}%"])
+        for n in ("k1", "k2"):
+            e = ev.params[n]
+            cols.setdefault(n, []).extend([f"{e.calibrated:.4f}", f"{e.abs_error:+.4f}"])
+        cols.setdefault("RMS", []).extend([f"{ev.rms_px:.3f}", ""])
+        hold = f"{ev.holdout_rms_px:.3f}" if ev.holdout_rms_px is not None else "-"
+        cols.setdefault("hold-out RMS", []).extend([hold, ""])
+    ctx.results["camera_evals"] = evals
+    true_vals = {
+        "fx": truth.fx,
+        "fy": truth.fy,
+        "cx": truth.cx,
+        "cy": truth.cy,
+        "k1": truth.dist[0],
+        "k2": truth.dist[1],
+    }
+    paper = {k: str(v) for k, v in SEED1_TABLE1["error"].items()}
+    header.append("seed 1 error")
+    rows = []
+    for n, vals in cols.items():
+        tv = true_vals.get(n)
+        rows.append(
+            [
+                n,
+                f"{tv:.4f}" if tv is not None else "",
+                *vals,
+                paper.get(n, "0.085" if n == "RMS" else ""),
+            ]
+        )
+    notes.append(
+        "errors relative for fx, fy, u0 (cx), v0 (cy); absolute for k1, k2; RMS in px "
+        "(OpenCV convention); hold-out = the 15th pose, solved with the calibrated "
+        "intrinsics"
+    )
+    return Section("Camera calibration on rendered images (seed 1 Table 1)", header, rows, notes)
+
+
+STEPS: list[Callable[[DemoContext], Section]] = [step_build, step_camera]
 
 
 def run_demo(

@@ -126,17 +126,16 @@ def detect_corners(
     nx, ny = int(inner_corners[0]), int(inner_corners[1])
     f = stretch(image)
     u8 = np.round(f * 255.0).astype(np.uint8)
-    pattern = (nx, ny)
-    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
-    found, corners = cv2.findChessboardCorners(u8, pattern, flags=flags | cv2.CALIB_CB_FAST_CHECK)
-    detector = "classic"
-    if found:
-        found, corners = cv2.findChessboardCorners(u8, pattern, flags=flags)
-    if not found and try_sb:
-        found, corners = cv2.findChessboardCornersSB(
-            u8, pattern, flags=cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE
-        )
-        detector = "sb"
+    found, corners, detector = _find(u8, (nx, ny), try_sb)
+    if not found and min(u8.shape) >= tol.DETECT_DOWNSCALE_MIN_PX:
+        # Large images with large squares defeat the classic detector's fixed-size
+        # morphology (measured on rendered 1392x1040 boards); half size finds them, and the
+        # corners are refined at full size below. Pixel centres: full = 2·half + 0.5.
+        small = cv2.resize(u8, (u8.shape[1] // 2, u8.shape[0] // 2), interpolation=cv2.INTER_AREA)
+        found, corners, detector = _find(small, (nx, ny), try_sb)
+        if found and corners is not None:
+            corners = np.asarray(corners, np.float32) * 2.0 + 0.5
+            detector += "/2"
     if not found or corners is None or len(corners) != nx * ny:
         return DetectionFailure(f"board {nx}x{ny} not found", time_s=time.perf_counter() - t0)
     c = np.asarray(corners, dtype=np.float32).reshape(-1, 1, 2)
@@ -147,8 +146,26 @@ def detect_corners(
     )
     half = int(np.clip(tol.SUBPIX_WIN_FRACTION * spacing, tol.SUBPIX_WIN_MIN, tol.SUBPIX_WIN_MAX))
     crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, tol.SUBPIX_MAX_ITER, tol.SUBPIX_EPS_PX)
-    refined = cv2.cornerSubPix(f, c, (half, half), (-1, -1), crit)
-    out = np.asarray(refined, dtype=np.float64).reshape(-1, 2)
+    out = np.asarray(cv2.cornerSubPix(f, c, (half, half), (-1, -1), crit), np.float64)
+    out = out.reshape(-1, 2)
+    # A corner the detector placed far off can be refined onto the wrong feature (seen: one
+    # corner 11.7 px off on a rendered board). Check each corner against the position its
+    # grid neighbours predict, re-refine outliers from there, and give up if they stay off.
+    limit = max(tol.GRID_OUTLIER_MIN_PX, tol.GRID_OUTLIER_FRACTION * spacing)
+    bad = _grid_outliers(out, nx, ny, limit)
+    n_rerefined = int(bad.sum())
+    if n_rerefined:
+        pred = _grid_prediction(out, nx, ny)
+        start = pred[bad].astype(np.float32).reshape(-1, 1, 2)
+        out[bad] = np.asarray(cv2.cornerSubPix(f, start, (half, half), (-1, -1), crit)).reshape(
+            -1, 2
+        )
+        still = _grid_outliers(out, nx, ny, limit)
+        if still.any():
+            return DetectionFailure(
+                f"board {nx}x{ny}: {int(still.sum())} corner(s) inconsistent with the grid",
+                time_s=time.perf_counter() - t0,
+            )
     out, ambiguous = _fix_orientation(f, out, nx, ny)
     return CornerDetection(
         out,
@@ -156,8 +173,59 @@ def detect_corners(
         detector,
         time.perf_counter() - t0,
         ambiguous,
-        {"subpix_half_window_px": half, "corner_spacing_px": spacing},
+        {
+            "subpix_half_window_px": half,
+            "corner_spacing_px": spacing,
+            "corners_rerefined": n_rerefined,
+        },
     )
+
+
+def _find(u8: NDArray[Any], pattern: tuple[int, int], try_sb: bool) -> tuple[bool, Any, str]:
+    """OpenCV's classic detector (fast check first), then the SB detector as a fallback."""
+    import cv2
+
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    found, corners = cv2.findChessboardCorners(u8, pattern, flags=flags | cv2.CALIB_CB_FAST_CHECK)
+    if found:
+        found, corners = cv2.findChessboardCorners(u8, pattern, flags=flags)
+    if found:
+        return True, corners, "classic"
+    if try_sb:
+        found, corners = cv2.findChessboardCornersSB(
+            u8, pattern, flags=cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE
+        )
+    return bool(found), corners, "sb"
+
+
+def _grid_prediction(c: Array, nx: int, ny: int, reach: int = 2) -> Array:
+    """Each corner predicted from its grid neighbours (within ``reach``, itself excluded) by
+    a local least-squares homography grid → pixels (an affine map leaves up to 3 px of
+    perspective on tilted boards); (N, 2)."""
+    import cv2
+
+    g = c.reshape(ny, nx, 2)
+    pred = np.empty_like(g)
+    for j in range(ny):
+        for i in range(nx):
+            jj, ii = np.mgrid[max(0, j - reach) : j + reach + 1, max(0, i - reach) : i + reach + 1]
+            keep = (jj < ny) & (ii < nx) & ~((jj == j) & (ii == i))
+            jj, ii = jj[keep], ii[keep]
+            src = np.column_stack([ii, jj]).astype(np.float64)
+            H, _ = cv2.findHomography(src, g[jj, ii], 0)
+            if H is None:
+                pred[j, i] = g[j, i]
+                continue
+            p = H @ np.array([i, j, 1.0])
+            pred[j, i] = p[:2] / p[2]
+    return pred.reshape(-1, 2)
+
+
+def _grid_outliers(c: Array, nx: int, ny: int, limit_px: float) -> NDArray[np.bool_]:
+    if nx < 3 or ny < 3:
+        return np.zeros(len(c), dtype=bool)
+    res = np.linalg.norm(c - _grid_prediction(c, nx, ny), axis=1)
+    return np.asarray(res > limit_px)
 
 
 class GuardedDetector:

@@ -16,7 +16,8 @@ Patterns are functions of the continuous ``x`` with values in [0, 1]; they mirro
 Decoding returns the *period fraction* ``frac = x/T mod 1`` (the sinusoid's phase is
 ``2π·frac``). Trapezoid: intensity ratio ``r = (I_med − I_min)/(I_max − I_min)`` in the
 region (one of six) named by which image is largest and which smallest; the ramp value
-``2·round((N−1)/2) + (−1)^(N+1)·r`` of Huang et al. (region N = 1..6, round half up) is ``6·frac`` here, read
+``2·round((N−1)/2) + (−1)^(N+1)·r`` of Huang et al. (region N = 1..6, round half up) is
+``6·frac`` here, read
 from a table derived from the pattern definition itself, so decoder and patterns cannot
 drift apart. Sinusoid: least squares on ``I_k = a + b·cos(φ − δ_k)``, which attains the
 Cramér–Rao bound ``σ_φ = (σ/b)·√(2/N)`` (DESIGN.md §8).
@@ -83,6 +84,10 @@ JUMP_FRACTION = 0.5
 #: JUMP_FRACTION·T) smaller than this fraction of the largest region are flagged (a patch
 #: of misread fringe order is consistent inside and jumps at its border).
 ISOLATED_REGION_FRACTION = 0.02
+#: Pixels within this many pixels of the border of the valid region are dropped: a camera
+#: pixel straddling the edge of the board (or a depth edge) mixes two surfaces, and its
+#: decoded coordinate lies between theirs (errors of 2–5 DMD px on rendered boards, measured).
+EDGE_ERODE_PX = 2
 #: Widest coarse period that may wrap at the DMD edge: coordinates within this fraction of
 #: the period below 0 are read as negative (the DMD edge pixel's centre is at −0.5 + ε).
 EDGE_WRAP_FRACTION = 0.02
@@ -113,6 +118,7 @@ FLAG_TEMPORAL_DISAGREES = 16
 FLAG_PERIOD_JUMP = 32
 FLAG_NO_DATA = 64
 FLAG_ISOLATED = 128
+FLAG_EDGE = 256
 FLAG_NAMES = {
     FLAG_SATURATED: "saturated",
     FLAG_DARK: "dark",
@@ -122,6 +128,7 @@ FLAG_NAMES = {
     FLAG_PERIOD_JUMP: "period jump vs neighbours",
     FLAG_NO_DATA: "no data (outside the other axis's mask)",
     FLAG_ISOLATED: "isolated region (order differs from its surroundings)",
+    FLAG_EDGE: "edge of the valid region (mixed pixel)",
 }
 
 
@@ -143,7 +150,9 @@ def trapezoid(x: ArrayLike, period_px: float, shift: int) -> Array:
 def sinusoid(x: ArrayLike, period_px: float, step: int, n_steps: int) -> Array:
     """N-step phase-shifted sinusoid ``½ + ½·cos(2πx/T − 2πk/N)``."""
     x = np.asarray(x, dtype=np.float64)
-    return np.asarray(0.5 + 0.5 * np.cos(2 * math.pi * x / period_px - 2 * math.pi * step / n_steps))
+    return np.asarray(
+        0.5 + 0.5 * np.cos(2 * math.pi * x / period_px - 2 * math.pi * step / n_steps)
+    )
 
 
 def gray_bit(x: ArrayLike, bit: int, n_bits: int) -> Array:
@@ -204,7 +213,9 @@ def gray_bit_blurred(x: ArrayLike, bit: int, n_bits: int, sigma_px: float) -> Ar
         return np.full_like(x, np.nan)
     lo, hi = float(finite.min()) - 6 * sigma_px, float(finite.max()) + 6 * sigma_px
     grid = np.arange(lo, hi + BLUR_GRID_PX, BLUR_GRID_PX)
-    k = np.arange(-math.ceil(5 * sigma_px / BLUR_GRID_PX), math.ceil(5 * sigma_px / BLUR_GRID_PX) + 1)
+    k = np.arange(
+        -math.ceil(5 * sigma_px / BLUR_GRID_PX), math.ceil(5 * sigma_px / BLUR_GRID_PX) + 1
+    )
     kern = np.exp(-0.5 * (k * BLUR_GRID_PX / sigma_px) ** 2)
     kern /= kern.sum()
     prof = np.convolve(gray_bit(grid, bit, n_bits), kern, mode="same")
@@ -216,13 +227,9 @@ def trapezoid_patterns(x: ArrayLike, period_px: float, blur_px: float = 0.0) -> 
     return np.stack([trapezoid_blurred(x, period_px, k, blur_px) for k in range(3)])
 
 
-def sinusoid_patterns(
-    x: ArrayLike, period_px: float, n_steps: int, blur_px: float = 0.0
-) -> Array:
+def sinusoid_patterns(x: ArrayLike, period_px: float, n_steps: int, blur_px: float = 0.0) -> Array:
     """The N phase-shifted sinusoids at ``x``: (N, ...) in [0, 1] (optionally blurred)."""
-    return np.stack(
-        [sinusoid_blurred(x, period_px, k, n_steps, blur_px) for k in range(n_steps)]
-    )
+    return np.stack([sinusoid_blurred(x, period_px, k, n_steps, blur_px) for k in range(n_steps)])
 
 
 def gray_code_patterns(x: ArrayLike, n_bits: int, blur_px: float = 0.0) -> Array:
@@ -255,9 +262,7 @@ class PatternSpec:
     @property
     def count(self) -> int:
         """Number of frames of the set."""
-        return {"trapezoidal": 3, "sinusoidal": self.n_steps, "gray": self.n_bits}.get(
-            self.kind, 1
-        )
+        return {"trapezoidal": 3, "sinusoidal": self.n_steps, "gray": self.n_bits}.get(self.kind, 1)
 
     def values(self, u_p: ArrayLike, v_p: ArrayLike, blur_px: float = 0.0) -> Array:
         """(count, ...) pattern values at DMD coordinates (u_p, v_p)."""
@@ -287,7 +292,7 @@ class WrappedPhase:
     modulation : (H, W) float64 — DN; sinusoid amplitude b, or I_max − I_min (trapezoid).
     offset : (H, W) float64 — DN; sinusoid mean a, or I_min (trapezoid).
     mask : (H, W) bool — valid pixels.
-    flags : (H, W) uint8 — reason bits (FLAG_*) of invalid pixels.
+    flags : (H, W) uint16 — reason bits (FLAG_*) of invalid pixels.
     period_px : T, DMD px. kind : "trapezoidal" | "sinusoidal". axis : "x" | "y".
     """
 
@@ -295,7 +300,7 @@ class WrappedPhase:
     modulation: Array
     offset: Array
     mask: NDArray[np.bool_]
-    flags: NDArray[np.uint8]
+    flags: NDArray[np.uint16]
     period_px: float
     kind: str
     axis: str = "x"
@@ -322,8 +327,8 @@ def _quality_flags(
     dark_dn: float,
     min_contrast: float,
     min_modulation_dn: float,
-) -> NDArray[np.uint8]:
-    flags = np.zeros(images.shape[1:], dtype=np.uint8)
+) -> NDArray[np.uint16]:
+    flags = np.zeros(images.shape[1:], dtype=np.uint16)
     if saturation_dn is not None:
         flags[np.any(images >= SATURATION_FRACTION * saturation_dn, axis=0)] |= FLAG_SATURATED
     if dark_dn > 0:
@@ -343,9 +348,11 @@ def _trapezoid_table() -> dict[tuple[int, int], tuple[int, bool]]:
     table: dict[tuple[int, int], tuple[int, bool]] = {}
     for s in range(6):
         f = (s + 0.5) / 6.0
-        v = trapezoid(np.array([f, f + 1e-3]), 1.0, 0), trapezoid(
-            np.array([f, f + 1e-3]), 1.0, 1
-        ), trapezoid(np.array([f, f + 1e-3]), 1.0, 2)
+        v = (
+            trapezoid(np.array([f, f + 1e-3]), 1.0, 0),
+            trapezoid(np.array([f, f + 1e-3]), 1.0, 1),
+            trapezoid(np.array([f, f + 1e-3]), 1.0, 2),
+        )
         vals = np.array([a[0] for a in v])
         imax, imin = int(np.argmax(vals)), int(np.argmin(vals))
         imed = 3 - imax - imin
@@ -356,6 +363,16 @@ def _trapezoid_table() -> dict[tuple[int, int], tuple[int, bool]]:
 
 
 _TRAP_TABLE = _trapezoid_table()
+# lookup over key = 4·[I0 > I1] + 2·[I1 > I2] + [I0 > I2]; −1 marks the two impossible
+# (cyclic) orderings, reachable only through ties
+_TRAP_SIXTH = np.full(8, -1.0)
+_TRAP_RISING = np.zeros(8, dtype=bool)
+for (_a, _b), (_s, _up) in _TRAP_TABLE.items():
+    _rank = np.zeros(3)
+    _rank[_a], _rank[_b], _rank[3 - _a - _b] = 2.0, 0.0, 1.0
+    _k = 4 * int(_rank[0] > _rank[1]) + 2 * int(_rank[1] > _rank[2]) + int(_rank[0] > _rank[2])
+    _TRAP_SIXTH[_k] = _s
+    _TRAP_RISING[_k] = _up
 
 
 def decode_trapezoid(
@@ -383,29 +400,34 @@ def decode_trapezoid(
     :class:`WrappedPhase` — ``frac = (s + p)/6`` in the sixth s of the period named by
     (argmax, argmin), ``p = r`` where the median image rises and ``1 − r`` where it falls.
     """
-    I = np.asarray(images, dtype=np.float64)
-    if I.shape[0] != 3:
-        raise ValueError(f"the trapezoidal method needs 3 images, got {I.shape[0]}")
-    imax = np.argmax(I, axis=0)
-    imin = np.argmin(I, axis=0)
-    Imax = np.max(I, axis=0)
-    Imin = np.min(I, axis=0)
-    Imed = np.sum(I, axis=0) - Imax - Imin
+    stack = np.asarray(images, dtype=np.float64)
+    if stack.shape[0] != 3:
+        raise ValueError(f"the trapezoidal method needs 3 images, got {stack.shape[0]}")
+    I0, I1, I2 = stack[0], stack[1], stack[2]
+    # the ordering of the three images names the region: 3 comparisons, one 8-entry table
+    key = (I0 > I1).astype(np.intp) * 4 + (I1 > I2) * 2 + (I0 > I2)
+    Imax = np.maximum(np.maximum(I0, I1), I2)
+    Imin = np.minimum(np.minimum(I0, I1), I2)
+    Imed = I0 + I1 + I2 - Imax - Imin
     mod = Imax - Imin
     with np.errstate(invalid="ignore", divide="ignore"):
         r = np.clip((Imed - Imin) / mod, 0.0, 1.0)
-    sixth = np.zeros(imax.shape, dtype=np.float64)
-    rising = np.zeros(imax.shape, dtype=bool)
-    for (a, b), (s, up) in _TRAP_TABLE.items():
-        sel = (imax == a) & (imin == b)
-        sixth[sel] = s
-        rising[sel] = up
+    sixth = _TRAP_SIXTH[key]
+    rising = _TRAP_RISING[key]
     frac = np.mod((sixth + np.where(rising, r, 1.0 - r)) / 6.0, 1.0)
-    flags = _quality_flags(I, mod, Imin, saturation_dn, dark_dn, min_contrast, min_modulation_dn)
-    flags[(imax == imin) | ~np.isfinite(frac)] |= FLAG_LOW_MODULATION
+    flags = _quality_flags(
+        stack, mod, Imin, saturation_dn, dark_dn, min_contrast, min_modulation_dn
+    )
+    flags[(sixth < 0) | ~(mod > 0) | ~np.isfinite(frac)] |= FLAG_LOW_MODULATION
     mask = flags == 0
     return WrappedPhase(
-        np.where(mask, frac, np.nan), mod, Imin, mask, flags, float(period_px), "trapezoidal",
+        np.where(mask, frac, np.nan),
+        mod,
+        Imin,
+        mask,
+        flags,
+        float(period_px),
+        "trapezoidal",
         axis,
     )
 
@@ -434,19 +456,19 @@ def decode_sinusoid(
     For equal shifts this is ``φ = atan2(Σ I_k sin δ_k, Σ I_k cos δ_k)``; with iid noise σ
     its std is the CRLB ``(σ/b)·√(2/N)``.
     """
-    I = np.asarray(images, dtype=np.float64)
-    n = I.shape[0]
+    stack = np.asarray(images, dtype=np.float64)
+    n = stack.shape[0]
     if n < 3:
         raise ValueError(f"N-step phase shifting needs N >= 3 images, got {n}")
     d = 2 * np.pi * np.arange(n) / n if shifts_rad is None else np.asarray(shifts_rad, float)
     A = np.stack([np.ones(n), np.cos(d), np.sin(d)], axis=1)  # a, b cos φ, b sin φ
-    coef = np.tensordot(np.linalg.pinv(A), I, axes=(1, 0))
+    coef = np.tensordot(np.linalg.pinv(A), stack, axes=(1, 0))
     a, c, s = coef
     b = np.hypot(c, s)
     frac = np.mod(np.arctan2(s, c) / (2 * np.pi), 1.0)
     # quality on the peak-to-peak swing 2b over the peak a + b (as I_max − I_min over I_max)
     flags = _quality_flags(
-        I, 2.0 * b, a - b, saturation_dn, dark_dn, min_contrast, min_modulation_dn
+        stack, 2.0 * b, a - b, saturation_dn, dark_dn, min_contrast, min_modulation_dn
     )
     mask = flags == 0
     return WrappedPhase(
@@ -467,13 +489,13 @@ class GrayDecode:
     ----------
     cell : (H, W) int64 — index of the cell of ``cell_px`` DMD columns/rows, −1 if invalid.
     cell_px : int, the cell width 2^s (s = n_bits − bits used).
-    mask : (H, W) bool. flags : (H, W) uint8.
+    mask : (H, W) bool. flags : (H, W) uint16.
     """
 
     cell: NDArray[np.int64]
     cell_px: int
     mask: NDArray[np.bool_]
-    flags: NDArray[np.uint8]
+    flags: NDArray[np.uint16]
 
     @property
     def centre_px(self) -> Array:
@@ -502,18 +524,18 @@ def decode_gray(
     contrast, min_contrast_dn : white − black per pixel and its floor (pixels below are
         flagged dark).
     """
-    I = np.asarray(images, dtype=np.float64)
+    stack = np.asarray(images, dtype=np.float64)
     m = n_bits if use_bits is None else int(use_bits)
-    if not 1 <= m <= n_bits or I.shape[0] < m:
+    if not 1 <= m <= n_bits or stack.shape[0] < m:
         raise ValueError(f"use_bits must be 1..{n_bits} with that many images")
     thr = np.asarray(threshold, dtype=np.float64)
-    bits = I[:m] > thr[None]
+    bits = stack[:m] > thr[None]
     b = bits[0].astype(np.int64)
     code = b.copy()
     for k in range(1, m):
         b = b ^ bits[k].astype(np.int64)
         code = (code << 1) | b
-    flags = np.zeros(thr.shape, dtype=np.uint8)
+    flags = np.zeros(thr.shape, dtype=np.uint16)
     if contrast is not None:
         flags[~(np.asarray(contrast, dtype=np.float64) > min_contrast_dn)] |= FLAG_DARK
     mask = flags == 0
@@ -522,7 +544,7 @@ def decode_gray(
 
 def gray_bits_for_period(period_px: float, n_bits: int) -> int:
     """Planes of an ``n_bits`` Gray code to use with period T: cells of 2^s ≤ T/2 px."""
-    s = int(math.floor(math.log2(max(period_px / 2.0, 1.0))))
+    s = math.floor(math.log2(max(period_px / 2.0, 1.0)))
     return max(1, n_bits - max(0, s))
 
 
@@ -536,14 +558,14 @@ class AxisMap:
     Attributes
     ----------
     coord : (H, W) float64 — u_p (axis x) or v_p (axis y), DMD px; NaN where invalid.
-    mask : (H, W) bool. flags : (H, W) uint8 reason bits.
+    mask : (H, W) bool. flags : (H, W) uint16 reason bits.
     modulation : (H, W) DN of the finest phase set.
     method : how it was unwrapped ("gray", "temporal", "single-period").
     """
 
     coord: Array
     mask: NDArray[np.bool_]
-    flags: NDArray[np.uint8]
+    flags: NDArray[np.uint16]
     modulation: Array
     axis: str
     method: str
@@ -585,10 +607,15 @@ def unwrap_gray(
     flags = phase.flags | gray.flags
     guard = guard_fraction * (T / 2 - gray.cell_px / 2)
     bad = phase.mask & gray.mask & ~(d <= gray.cell_px / 2 + guard)
-    flags = flags | np.where(bad, FLAG_GRAY_DISAGREES, 0).astype(np.uint8)
+    flags = flags | np.where(bad, FLAG_GRAY_DISAGREES, 0).astype(np.uint16)
     mask = (flags == 0) & np.isfinite(x)
     return AxisMap(
-        np.where(mask, x, np.nan), mask, flags, phase.modulation, phase.axis, "gray",
+        np.where(mask, x, np.nan),
+        mask,
+        flags,
+        phase.modulation,
+        phase.axis,
+        "gray",
         {"period_px": T, "cell_px": gray.cell_px, "guard_px": guard},
     )
 
@@ -618,11 +645,16 @@ def unwrap_temporal(
             xn = T * (p.frac + k)
             bad = np.isfinite(x) & p.mask & ~(np.abs(xn - x) <= guard_fraction * T)
         flags |= p.flags
-        flags |= np.where(bad, FLAG_TEMPORAL_DISAGREES, 0).astype(np.uint8)
+        flags |= np.where(bad, FLAG_TEMPORAL_DISAGREES, 0).astype(np.uint16)
         x = xn
     mask = (flags == 0) & np.isfinite(x)
     return AxisMap(
-        np.where(mask, x, np.nan), mask, flags, ps[-1].modulation, ps[-1].axis, "temporal",
+        np.where(mask, x, np.nan),
+        mask,
+        flags,
+        ps[-1].modulation,
+        ps[-1].axis,
+        "temporal",
         {"periods_px": [p.period_px for p in ps]},
     )
 
@@ -689,11 +721,16 @@ def period_jump_check(
                     near = (lb > 0) & (np.abs(nb - x) <= lim)
                 any_big |= near & ~small[lb]
             isolated |= border & ~any_big
-    flags = amap.flags | np.where(jump_px, FLAG_PERIOD_JUMP, 0).astype(np.uint8)
-    flags |= np.where(isolated, FLAG_ISOLATED, 0).astype(np.uint8)
+    flags = amap.flags | np.where(jump_px, FLAG_PERIOD_JUMP, 0).astype(np.uint16)
+    flags |= np.where(isolated, FLAG_ISOLATED, 0).astype(np.uint16)
     mask = ok & ~jump_px & ~isolated
     return AxisMap(
-        np.where(mask, x, np.nan), mask, flags, amap.modulation, amap.axis, amap.method,
+        np.where(mask, x, np.nan),
+        mask,
+        flags,
+        amap.modulation,
+        amap.axis,
+        amap.method,
         {**amap.info, "period_jumps": int(jump_px.sum()), "isolated": int(isolated.sum())},
     )
 
@@ -710,7 +747,7 @@ class Correspondence:
     u_p, v_p : (H, W) float64 — DMD coordinates seen by each camera pixel centre, DMD px
         ((0, 0) = centre of the first DMD pixel); NaN where invalid.
     mask : (H, W) bool — both coordinates valid.
-    flags : (H, W) uint8 — OR of both axes' reason bits.
+    flags : (H, W) uint16 — OR of both axes' reason bits.
     modulation : (H, W) float64 — DN (the smaller of both axes).
     projector_size : (width, height) of the DMD.
     info : how each axis was decoded.
@@ -719,7 +756,7 @@ class Correspondence:
     u_p: Array
     v_p: Array
     mask: NDArray[np.bool_]
-    flags: NDArray[np.uint8]
+    flags: NDArray[np.uint16]
     modulation: Array
     projector_size: tuple[int, int]
     info: dict[str, Any] = field(default_factory=dict)
@@ -732,13 +769,25 @@ class Correspondence:
         """(H, W, 2) ``(u_p, v_p)``."""
         return np.stack([self.u_p, self.v_p], axis=-1)
 
-    def error_vs(self, proj_uv_true: ArrayLike, truth_mask: ArrayLike | None = None) -> dict[str, float]:
+    def error_vs(
+        self,
+        proj_uv_true: ArrayLike,
+        truth_mask: ArrayLike | None = None,
+        *,
+        edge_px: int = EDGE_ERODE_PX,
+    ) -> dict[str, float]:
         """Errors against the true projector coordinates (H, W, 2): RMS/p99/max per axis (px)
-        over pixels valid in both, and the fraction of true pixels decoded."""
+        over pixels valid in both; ``coverage`` is the fraction of the true mask, less its
+        ``edge_px`` border (dropped by design, :data:`EDGE_ERODE_PX`), that was decoded."""
+        from scipy.ndimage import binary_erosion
+
         t = np.asarray(proj_uv_true, dtype=np.float64)
         tm = np.all(np.isfinite(t), axis=-1) if truth_mask is None else np.asarray(truth_mask, bool)
+        interior = binary_erosion(tm, iterations=edge_px, border_value=1) if edge_px else tm
+        out: dict[str, float] = {
+            "coverage": float((self.mask & interior).sum() / max(1, interior.sum()))
+        }
         both = self.mask & tm
-        out: dict[str, float] = {"coverage": float(both.sum() / max(1, tm.sum()))}
         for name, est, k in (("u", self.u_p, 0), ("v", self.v_p, 1)):
             e = (est - t[..., k])[both]
             if e.size:
@@ -748,11 +797,23 @@ class Correspondence:
         return out
 
 
-def combine_axes(u: AxisMap, v: AxisMap, projector_size: tuple[int, int]) -> Correspondence:
-    """Assemble the correspondence from the u_p (axis x) and v_p (axis y) maps."""
+def combine_axes(
+    u: AxisMap, v: AxisMap, projector_size: tuple[int, int], *, edge_px: int = EDGE_ERODE_PX
+) -> Correspondence:
+    """Assemble the correspondence from the u_p (axis x) and v_p (axis y) maps.
+
+    Pixels within ``edge_px`` of the border of the valid region get ``FLAG_EDGE`` (mixed
+    pixels, see :data:`EDGE_ERODE_PX`); 0 keeps them.
+    """
     mask = u.mask & v.mask
     flags = u.flags | v.flags
-    flags = flags | np.where((u.mask ^ v.mask) & (flags == 0), FLAG_NO_DATA, 0).astype(np.uint8)
+    flags = flags | np.where((u.mask ^ v.mask) & (flags == 0), FLAG_NO_DATA, 0).astype(np.uint16)
+    if edge_px > 0:
+        from scipy.ndimage import binary_erosion
+
+        inner = binary_erosion(mask, iterations=int(edge_px), border_value=1)
+        flags = flags | np.where(mask & ~inner, FLAG_EDGE, 0).astype(np.uint16)
+        mask = inner
     return Correspondence(
         np.where(mask, u.coord, np.nan),
         np.where(mask, v.coord, np.nan),
@@ -808,8 +869,11 @@ def decode_axis(
     :class:`FringeFailure` names what is missing.
     """
     kw: dict[str, Any] = {
-        "saturation_dn": saturation_dn, "dark_dn": dark_dn, "min_contrast": min_contrast,
-        "min_modulation_dn": min_modulation_dn, "axis": axis,
+        "saturation_dn": saturation_dn,
+        "dark_dn": dark_dn,
+        "min_contrast": min_contrast,
+        "min_modulation_dn": min_modulation_dn,
+        "axis": axis,
     }
     mine = [s for s in stacks if s.spec.axis == axis]
     fam = [s for s in mine if s.spec.kind == phase_kind]
@@ -835,15 +899,28 @@ def decode_axis(
         else:
             thr, con = fine.mid_level, None
         m = gray_bits_for_period(fine.period_px, g.spec.n_bits)
-        gd = decode_gray(g.images, g.spec.n_bits, thr, use_bits=m, contrast=con,
-                         min_contrast_dn=min_modulation_dn)
+        gd = decode_gray(
+            g.images,
+            g.spec.n_bits,
+            thr,
+            use_bits=m,
+            contrast=con,
+            min_contrast_dn=min_modulation_dn,
+        )
         result = unwrap_gray(fine, gd)
     elif max(p.period_px for p in phases) >= extent_px:
         if len(phases) == 1:
             p = phases[0]
             f = np.where(p.frac > 1.0 - EDGE_WRAP_FRACTION, p.frac - 1.0, p.frac)
-            result = AxisMap(p.period_px * f, p.mask, p.flags, p.modulation, axis,
-                             "single-period", {"period_px": p.period_px})
+            result = AxisMap(
+                p.period_px * f,
+                p.mask,
+                p.flags,
+                p.modulation,
+                axis,
+                "single-period",
+                {"period_px": p.period_px},
+            )
         else:
             result = unwrap_temporal(phases)
     else:
@@ -851,7 +928,7 @@ def decode_axis(
             f"axis {axis}: period {fine.period_px:g} px < DMD extent {extent_px:g} px and no "
             "Gray code or covering period was projected: the phase cannot be unwrapped"
         )
-    if result and jump_check:
+    if isinstance(result, AxisMap) and jump_check:
         result = period_jump_check(result, fine.period_px)
     return result
 
@@ -859,18 +936,20 @@ def decode_axis(
 def decode_correspondence(
     stacks: Sequence[FrameStack],
     projector_size: tuple[int, int],
+    *,
+    edge_px: int = EDGE_ERODE_PX,
     **kwargs: Any,
 ) -> Correspondence | FringeFailure:
-    """Both axes (:func:`decode_axis`) combined into a :class:`Correspondence`."""
+    """Both axes (:func:`decode_axis`, ``kwargs``) combined into a :class:`Correspondence`
+    (:func:`combine_axes`, ``edge_px``)."""
     w, h = projector_size
     u = decode_axis(stacks, "x", float(w), **kwargs)
-    if not u:
+    if isinstance(u, FringeFailure):
         return u
     v = decode_axis(stacks, "y", float(h), **kwargs)
-    if not v:
+    if isinstance(v, FringeFailure):
         return v
-    assert isinstance(u, AxisMap) and isinstance(v, AxisMap)
-    return combine_axes(u, v, projector_size)
+    return combine_axes(u, v, projector_size, edge_px=edge_px)
 
 
 # --------------------------------------------------------------------------- surfaces
@@ -936,7 +1015,9 @@ class Sphere:
         return np.where((disc >= 0) & (t > 0), t, np.nan)
 
     def distance(self, points: Array) -> Array:
-        return np.asarray(np.linalg.norm(points - np.asarray(self.centre), axis=-1) - self.radius_mm)
+        return np.asarray(
+            np.linalg.norm(points - np.asarray(self.centre), axis=-1) - self.radius_mm
+        )
 
     def normal(self, points: Array) -> Array:
         d = points - np.asarray(self.centre)
@@ -1132,7 +1213,14 @@ def synthesize_fringe(
     white = image(np.ones(mask.shape))
     black = image(np.zeros(mask.shape))
     return SyntheticFringe(
-        stacks, white, black, uv, P, mask, sig, float(noise_dn),
+        stacks,
+        white,
+        black,
+        uv,
+        P,
+        mask,
+        sig,
+        float(noise_dn),
         {"proj_blur_px": proj_blur_px, "cam_blur_px": cam_blur_px, "offset_dn": offset_dn},
     )
 
@@ -1140,7 +1228,8 @@ def synthesize_fringe(
 def checker_albedo(
     T_cam_target: ArrayLike, square_mm: float, dark: float = 0.15, light: float = 0.9
 ) -> Callable[[Array], Array]:
-    """Albedo of a printed checkerboard (squares with i + j even dark), for :func:`synthesize_fringe`."""
+    """Albedo of a printed checkerboard (squares with i + j even dark) for
+    :func:`synthesize_fringe`; square (0, 0) ends at inner corner 0, as in ``render``."""
     T_t_c = invert(np.asarray(T_cam_target, dtype=np.float64))
 
     def f(points: Array) -> Array:

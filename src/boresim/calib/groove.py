@@ -569,6 +569,21 @@ def _part_info(ds: Any) -> dict[str, Any]:
     }
 
 
+def _noise_floor_dn(img: NDArray[Any], noise_model: dict[str, Any]) -> float:
+    """Image noise std (DN) for the stripe detector: the robust estimate from the image,
+    floored at the sensor's dark noise ``K·√(σ_read² + dark·t)`` when the camera's noise
+    model is known. With a black level of 0 the dark background clips at 0 DN and the
+    image estimate collapses to 0, which would make every noise speck a stripe."""
+    from boresim.calib.stripe import estimate_noise
+
+    est = estimate_noise(img)
+    if noise_model:
+        K = float(noise_model.get("gain_dn_per_e", 0.0))
+        dark = float(noise_model.get("dark_current_e_per_s", 0.0)) * 0.01
+        est = max(est, K * math.sqrt(float(noise_model.get("read_noise_e", 0.0)) ** 2 + dark))
+    return est
+
+
 def stripe_frames_profiles(
     ds: Any, method: str = "steger", camera: CameraModel | None = None
 ) -> list[dict[str, Any]]:
@@ -582,10 +597,11 @@ def stripe_frames_profiles(
 
     cam = camera or ds.camera_model()
     R = _part_info(ds)["R"]
+    noise = dict(getattr(ds, "camera", {}).get("noise_model") or {})
     out = []
     for f in ds.of_kind("stripe"):
         img = ds.image(f)
-        res = extract_stripe(img, method, scan="cols")
+        res = extract_stripe(img, method, scan="cols", noise_dn=_noise_floor_dn(img, noise))
         W = img.shape[1]
         v = res.position_px[:, 0] if isinstance(res, StripeCentres) else np.full(W, np.nan)
         view = _frame_view(ds, f, cam, R)
@@ -603,3 +619,302 @@ def stripe_frames_profiles(
             pass
         out.append(entry)
     return out
+
+
+# --------------------------------------------------------------------------- rendered / real
+# datasets: calibrate the relation, measure, score against the CAD feature table
+
+
+def part_features(ds: Any) -> dict[str, Any] | None:
+    """The part's feature table (the ``part`` block of features.json), or None.
+
+    Read from ``DATASET/features.json`` when the dataset carries one, else computed from the
+    scene in ``dataset.json`` by :mod:`boresim.geometry.analytic` (the same function writes
+    features.json at build time). Real data without a scene gives None.
+    """
+    import json
+    from pathlib import Path
+
+    path = Path(getattr(ds, "root", ".")) / "features.json"
+    if path.exists():
+        data = json.loads(path.read_text())
+        return dict(data.get("part", data))
+    part = (ds.scene or {}).get("part")
+    if not part:
+        return None
+    from boresim.geometry import analytic
+    from boresim.scene import CalibrationCylinder, RifledBore
+
+    if part.get("kind") == "rifled_bore":
+        return analytic.rifled_features(RifledBore.model_validate(part))
+    return analytic.cylinder_features(CalibrationCylinder.model_validate(part))
+
+
+def feature_at(features: dict[str, Any] | None, z_mm: float, theta_rad: float) -> dict[str, Any]:
+    """The deepest calibration-cylinder feature (step / groove) containing bore point (z, θ);
+    a synthetic ``{"id": "bore", "depth_mm": 0}`` on the smooth bore (features.json
+    semantics: half-open ``[z0, z1) × [θ0, θ1)``)."""
+    best: dict[str, Any] = {"id": "bore", "kind": "bore", "depth_mm": 0.0, "section": None}
+    for f in (features or {}).get("features", []):
+        z0, z1 = f["z_mm"]
+        t0, t1 = f["theta_rad"]
+        if not z0 <= z_mm < z1:
+            continue
+        if t1 - t0 < 2 * math.pi - 1e-12 and not (
+            math.fmod(theta_rad - t0 + 4 * math.pi, 2 * math.pi) < t1 - t0
+        ):
+            continue
+        if f["depth_mm"] > best["depth_mm"] or best["id"] == "bore":
+            best = f
+    return best
+
+
+def stripe_sigma_px(result: Any, noise_model: dict[str, Any], columns: ArrayLike) -> float:
+    """Per-column std (px) of a stripe centre from its own image: the CRLB (DESIGN.md §8)
+    ``σ_v = C·√w·σ_n/A`` with the shot + read noise at the stripe peak,
+    ``σ_n² = K·(A + b) + (K·σ_read)²`` (K gain DN/e⁻, A peak above background b, DN).
+
+    ``peak_dn`` of Steger's result is the peak of the smoothed profile; it is scaled back to
+    the raw peak by ``√(w² + σ_f²)/w``. Median over ``columns`` (scan lines of the result).
+    """
+    from boresim.calib.stripe import crlb_centre_formula
+
+    cols = np.asarray(columns, dtype=np.int64)
+    w = np.asarray(result.width_px[cols, 0], dtype=np.float64)
+    peak = np.asarray(result.peak_dn[cols, 0], dtype=np.float64)
+    bg = np.asarray(result.background_dn[cols], dtype=np.float64)
+    ok = np.isfinite(w) & np.isfinite(peak) & (w > 0) & (peak > 0)
+    if not ok.any():
+        return math.nan
+    w, peak, bg = w[ok], peak[ok], bg[ok]
+    A = peak * np.sqrt(w**2 + result.sigma_px**2) / w
+    K = float(noise_model.get("gain_dn_per_e", 1.0))
+    read = float(noise_model.get("read_noise_e", 0.0))
+    sig_n = np.sqrt(K * (A + np.maximum(bg, 0.0)) + (K * read) ** 2)
+    s = [
+        crlb_centre_formula(float(a), float(b), float(c))
+        for a, b, c in zip(w, A, sig_n, strict=True)
+    ]
+    return float(np.median(s))
+
+
+@dataclass
+class LaserCalibration:
+    """The relative method's calibration from stripe frames of the calibration cylinder.
+
+    Attributes
+    ----------
+    relation : the fitted :class:`DepthRelation`.
+    v_ref_px : (W,) reference stripe v per column (px) from the smooth-bore frames.
+    reference_frames, calibration_frames : frame ids used.
+    n_steps, step_depth_mm : the staircase assumed.
+    """
+
+    relation: DepthRelation
+    v_ref_px: Array
+    reference_frames: list[str]
+    calibration_frames: list[str]
+    n_steps: int
+    step_depth_mm: float
+
+    def __bool__(self) -> bool:
+        return True
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "relation": self.relation.to_dict(),
+            "v_ref_px": [None if not np.isfinite(x) else float(x) for x in self.v_ref_px],
+            "reference_frames": self.reference_frames,
+            "calibration_frames": self.calibration_frames,
+            "n_steps": self.n_steps,
+            "step_depth_mm": self.step_depth_mm,
+        }
+
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> LaserCalibration:
+        v = np.array([np.nan if x is None else x for x in d["v_ref_px"]], float)
+        return cls(
+            DepthRelation.from_dict(d["relation"]),
+            v,
+            list(d.get("reference_frames", [])),
+            list(d.get("calibration_frames", [])),
+            int(d.get("n_steps", 0)),
+            float(d.get("step_depth_mm", 1.0)),
+        )
+
+
+def _section_at(sections: Sequence[dict[str, Any]], z: float, margin: float = 2.0) -> Any:
+    for s in sections:
+        if s["start_mm"] - margin <= z <= s["start_mm"] + s["length_mm"] + margin:
+            return s
+    return None
+
+
+def calibrate_laser_dataset(
+    frames: Sequence[dict[str, Any]],
+    part: dict[str, Any],
+    *,
+    u_degree: int | None = None,
+) -> tuple[LaserCalibration | GrooveFailure, list[dict[str, Any]], list[dict[str, Any]]]:
+    """The depth–displacement relation from the stripe frames of a calibration cylinder.
+
+    Parameters
+    ----------
+    frames : :func:`stripe_frames_profiles` output.
+    part : the scene's ``part`` (sections with their ``start_mm``, ``length_mm``, kind).
+    u_degree : column dependence of the relation (default 2 with ≥ 3 step frames, else 0).
+
+    Frames whose stripe (median triangulated z) lies outside every groove section are the
+    smooth-bore reference; frames on stepped sections calibrate, with the largest
+    ``n_steps`` of those sections (levels are numbered by displacement cluster, so frames of
+    a 4-step and a 5-step section share levels 1–4).
+
+    Returns
+    -------
+    (calibration or falsy failure, reference frames, step frames)
+    """
+    sections = part.get("sections", [])
+    smooth = [
+        f for f in frames if np.isfinite(f["z_mm"]) and _section_at(sections, f["z_mm"]) is None
+    ]
+    stepped = [
+        f
+        for f in frames
+        if np.isfinite(f["z_mm"])
+        and (s := _section_at(sections, f["z_mm"])) is not None
+        and s.get("kind") == "stepped"
+    ]
+    if not smooth:
+        return (
+            GrooveFailure("no frame on the smooth bore for the reference stripe"),
+            smooth,
+            stepped,
+        )
+    if not stepped:
+        return GrooveFailure("no frame on a stepped groove section"), smooth, stepped
+    vs = np.array([f["v"] for f in smooth])
+    v_ref = np.full(vs.shape[1], np.nan)
+    some = np.isfinite(vs).any(axis=0)
+    v_ref[some] = np.nanmedian(vs[:, some], axis=0)
+    secs = [_section_at(sections, f["z_mm"]) for f in stepped]
+    n_steps = max(int(s.get("n_steps", 4)) for s in secs)
+    step = float(secs[0].get("step_depth_mm", 1.0))
+    ud = u_degree if u_degree is not None else (2 if len(stepped) >= 3 else 0)
+    rel = calibrate_depth_relation([f["v"] - v_ref for f in stepped], step, n_steps, u_degree=ud)
+    if not isinstance(rel, DepthRelation):
+        return rel, smooth, stepped
+    cal = LaserCalibration(
+        rel,
+        v_ref,
+        [f["frame"]["id"] for f in smooth],
+        [f["frame"]["id"] for f in stepped],
+        n_steps,
+        step,
+    )
+    return cal, smooth, stepped
+
+
+@dataclass
+class DepthScore:
+    """One plateau measured by both methods and scored against the CAD feature table.
+
+    ``feature`` is the features.json id (``bore`` on the smooth wall); ``truth_mm`` its
+    depth; ``sigma_h_mm`` the noise floor of this plateau (:func:`depth_sigma_mm` with the
+    plateau's own σ_v, Z and L); ``tol_mm = DEPTH_TOL_SIGMAS·σ_h + DEPTH_MODEL_FLOOR_MM``.
+    """
+
+    frame: str
+    feature: str
+    section: int | None
+    plateau: PlateauDepth
+    truth_mm: float
+    sigma_v_px: float
+    sigma_h_mm: float
+    tol_mm: float
+
+    @property
+    def err_relative_mm(self) -> float:
+        return self.plateau.relative_mm - self.truth_mm
+
+    @property
+    def err_triangulated_mm(self) -> float:
+        return self.plateau.triangulated_mm - self.truth_mm
+
+    def to_dict(self) -> dict[str, Any]:
+        p = self.plateau
+        return {
+            "frame": self.frame,
+            "feature": self.feature,
+            "section": self.section,
+            "z_mm": p.z_mm,
+            "theta_rad": p.theta_rad,
+            "columns": [p.start, p.stop],
+            "n": p.n,
+            "arc_mm": p.arc_mm,
+            "relative_mm": p.relative_mm,
+            "triangulated_mm": p.triangulated_mm,
+            "truth_mm": self.truth_mm,
+            "err_relative_mm": self.err_relative_mm,
+            "err_triangulated_mm": self.err_triangulated_mm,
+            "sigma_v_px": self.sigma_v_px,
+            "sigma_h_mm": self.sigma_h_mm,
+            "tol_mm": self.tol_mm,
+        }
+
+
+def score_plateaus(
+    frames: Sequence[dict[str, Any]],
+    calibration: LaserCalibration | None,
+    features: dict[str, Any] | None,
+    noise_model: dict[str, Any],
+) -> list[DepthScore]:
+    """Plateau depths of every frame by both methods, matched to features.json, with the
+    noise-derived tolerance of each (DESIGN.md §8)."""
+    out = []
+    for f in frames:
+        v = f["v"]
+        view: ProbeView = f["view"]
+        rel = calibration.relation if calibration is not None else None
+        ref = calibration.v_ref_px if calibration is not None else v
+        for p in plateau_depths(v, ref, rel, view):
+            if not np.isfinite(p.triangulated_mm):
+                continue
+            feat = feature_at(features, p.z_mm, p.theta_rad)
+            cols = np.arange(p.start, p.stop)
+            sv = stripe_sigma_px(f["result"], noise_model, cols) if f["result"] else math.nan
+            X = view.plane_cam.intersect_rays(
+                view.camera.rays(np.stack([cols.astype(float), v[cols]], 1))
+            )
+            Z = (
+                float(np.median(X[np.isfinite(X[:, 2]), 2]))
+                if np.isfinite(X[:, 2]).any()
+                else math.nan
+            )
+            pl_b = view.plane_cam.transformed(view.T_bore_cam, "bore")
+            beta = math.asin(min(1.0, abs(float(pl_b.n[2]))))
+            f_px = float(view.camera.K[1, 1])
+            sh = depth_sigma_mm(sv, Z, f_px, beta, p.n) if np.isfinite(sv) else math.nan
+            out.append(
+                DepthScore(
+                    f["frame"]["id"],
+                    str(feat["id"]),
+                    feat.get("section"),
+                    p,
+                    float(feat["depth_mm"]) if features is not None else math.nan,
+                    sv,
+                    sh,
+                    tol.DEPTH_TOL_SIGMAS * sh + tol.DEPTH_MODEL_FLOOR_MM,
+                )
+            )
+    return out
+
+
+def write_ply(path: Any, points_mm: ArrayLike, comment: str = "bore frame, mm") -> None:
+    """Write (N, 3) points (mm) as an ASCII PLY point cloud."""
+    pts = np.asarray(points_mm, dtype=np.float64).reshape(-1, 3)
+    with open(path, "w") as fh:
+        fh.write(
+            f"ply\nformat ascii 1.0\ncomment {comment}\nelement vertex {len(pts)}\n"
+            "property float x\nproperty float y\nproperty float z\nend_header\n"
+        )
+        np.savetxt(fh, pts, fmt="%.5f")

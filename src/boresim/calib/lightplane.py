@@ -662,3 +662,73 @@ def table2_distances(
     """Seed 1 Table 2: feature points lying in the light plane, measured through the
     calibrated model (pixel ray ∩ calibrated plane), then their pairwise distances (mm)."""
     return pairwise_distances(triangulate(camera, plane, image_px), names)
+
+
+# --------------------------------------------------------------------------- datasets
+
+
+def detect_dots(image: ArrayLike, expected_px: ArrayLike, radius_px: float) -> Array:
+    """Blob centroids (px) of dark feature points near their expected pixels.
+
+    The background is a grey closing of the image (removes dark spots smaller than the
+    kernel); darkness = background − image, thresholded at half the local background;
+    the centroid is darkness-weighted within ``2·radius_px`` of each expected point
+    (correspondence by proximity: a real rig would use coded marks or a coarse pose).
+
+    Returns
+    -------
+    (N, 2) float64 — pixels, (0, 0) = centre of the top-left pixel; NaN where none.
+    """
+    import cv2
+
+    img = np.asarray(image, dtype=np.float32)
+    k = int(2 * math.ceil(2.5 * radius_px) + 1)
+    bg = cv2.morphologyEx(
+        img, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    )
+    dark = np.clip(bg - img, 0, None)
+    dark[dark < 0.5 * bg] = 0.0
+    q = np.asarray(expected_px, dtype=np.float64).reshape(-1, 2)
+    out = np.full_like(q, np.nan)
+    h, w = img.shape
+    win = math.ceil(2 * radius_px)
+    for i, (u, v) in enumerate(q):
+        if not (np.isfinite(u) and win <= u < w - win and win <= v < h - win):
+            continue
+        u0, v0 = round(u), round(v)
+        patch = dark[v0 - win : v0 + win + 1, u0 - win : u0 + win + 1]
+        s = patch.sum()
+        if s <= 0:
+            continue
+        yy, xx = np.mgrid[-win : win + 1, -win : win + 1]
+        out[i] = (u0 + (xx * patch).sum() / s, v0 + (yy * patch).sum() / s)
+    return out
+
+
+def views_from_dataset(
+    ds: Any, method: str = "steger"
+) -> list[tuple[StepTargetView, dict[str, Any]]]:
+    """Step-target views of every ``light_plane`` frame: dots by :func:`detect_dots` (seeded
+    by the truth pixels for correspondence only), stripe centres by
+    :func:`boresim.calib.stripe.extract_stripe` (one per column); pose left to PnP."""
+    from boresim.calib.stripe import StripeCentres, extract_stripe
+
+    out = []
+    cam = ds.camera_model()
+    for f in ds.of_kind("light_plane"):
+        img = ds.image(f).astype(np.float64)
+        t = ds.truth(f)
+        obj = np.asarray(t["object_points_mm"], float)
+        exp = np.asarray(t["points_px"], float)
+        scene = ds.scene or {}
+        dia = float((scene.get("target") or {}).get("point_diameter_mm", 1.0))
+        Z = float(np.nanmedian(np.asarray(t["points_cam_mm"])[..., 2]))
+        r_px = 0.5 * dia * float(cam.K[0, 0]) / Z
+        dots = detect_dots(img, exp.reshape(-1, 2), max(r_px, 1.5)).reshape(exp.shape)
+        res = extract_stripe(img, method, scan="cols", min_snr=10.0)
+        stripe = (
+            res.points_px(good_only=True) if isinstance(res, StripeCentres) else np.zeros((0, 2))
+        )
+        view = StepTargetView(list(obj), list(dots), stripe, None, f["id"])
+        out.append((view, {"frame": f, "truth": t}))
+    return out

@@ -7,6 +7,7 @@ points and the true poses; :func:`boresim.calib.observations.synthesize` then ad
 from __future__ import annotations
 
 from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
@@ -34,7 +35,7 @@ SEED1_CAMERA = CameraModel.from_params(
     (1392, 1040), 1970.478, 1973.910, 666.158, 543.303, dist=(-0.091, 0.168, 0.0, 0.0, 0.0)
 )
 #: Seed 1 Table 1 "calibrated value" and "error" rows, for side-by-side printing.
-SEED1_TABLE1 = {
+SEED1_TABLE1: dict[str, dict[str, Any]] = {
     "calibrated": {
         "fx": 1960.568,
         "fy": 1985.256,

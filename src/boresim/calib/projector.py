@@ -152,7 +152,7 @@ def transfer_corners(
         for i, (u, v) in enumerate(q):
             if not (np.isfinite(u) and np.isfinite(v)):
                 continue
-            x0, y0 = int(math.floor(u)), int(math.floor(v))
+            x0, y0 = math.floor(u), math.floor(v)
             if x0 < 0 or y0 < 0 or x0 + 1 >= W_img or y0 + 1 >= H_img:
                 continue
             m = corr.mask[y0 : y0 + 2, x0 : x0 + 2]
@@ -168,7 +168,7 @@ def transfer_corners(
         for i, (u, v) in enumerate(q):
             if not (np.isfinite(u) and np.isfinite(v)):
                 continue
-            xc, yc = int(round(u)), int(round(v))
+            xc, yc = round(u), round(v)
             x0, x1 = max(0, xc - r), min(W_img, xc + r + 1)
             y0, y1 = max(0, yc - r), min(H_img, yc + r + 1)
             if x1 <= x0 or y1 <= y0:
@@ -185,8 +185,12 @@ def transfer_corners(
                 src = _undistort_px(camera, src)
                 c = _undistort_px(camera, c)
             rel = src - c
-            quads = [(rel[:, 0] < 0) & (rel[:, 1] < 0), (rel[:, 0] >= 0) & (rel[:, 1] < 0),
-                     (rel[:, 0] < 0) & (rel[:, 1] >= 0), (rel[:, 0] >= 0) & (rel[:, 1] >= 0)]
+            quads = [
+                (rel[:, 0] < 0) & (rel[:, 1] < 0),
+                (rel[:, 0] >= 0) & (rel[:, 1] < 0),
+                (rel[:, 0] < 0) & (rel[:, 1] >= 0),
+                (rel[:, 0] >= 0) & (rel[:, 1] >= 0),
+            ]
             if min(int(qd.sum()) for qd in quads) < fr.HOMOGRAPHY_MIN_QUADRANT_PIXELS:
                 continue
             H = fit_homography(src, dst)
@@ -245,8 +249,9 @@ def projector_observations(
         objs.append(X[t.ok])
         imgs.append(t.uv_p[t.ok])
         ids.append(vid)
-    if size is None:
-        raise ValueError("no view of camera_obs has a correspondence")
+    if size is None:  # no view matched: empty observations, the calibrations say why
+        first = next(iter(corrs.values()), None)
+        size = first.projector_size if first is not None else (0, 0)
     src = {**camera_obs.source, "projector_transfer": method}
     return Observations(size, objs, imgs, ids, src), transfers
 
@@ -331,10 +336,16 @@ class StereoResult:
             "ok": True,
             "method": self.method,
             "T_cam_proj": self.T_cam_proj.tolist(),
-            "camera": {"K": self.camera.K.tolist(), "dist": self.camera.dist.tolist(),
-                       "image_size": list(self.camera.image_size)},
-            "projector": {"K": self.projector.K.tolist(), "dist": self.projector.dist.tolist(),
-                          "image_size": list(self.projector.image_size)},
+            "camera": {
+                "K": self.camera.K.tolist(),
+                "dist": self.camera.dist.tolist(),
+                "image_size": list(self.camera.image_size),
+            },
+            "projector": {
+                "K": self.projector.K.tolist(),
+                "dist": self.projector.dist.tolist(),
+                "image_size": list(self.projector.image_size),
+            },
             "rms_camera_px": self.rms_camera_px,
             "rms_projector_px": self.rms_projector_px,
             "sigma_camera_px": self.sigma_camera_px,
@@ -425,9 +436,7 @@ def stereo_calibrate(
     pairs = _paired(cam_obs, proj_obs)
     if len(pairs) < 1:
         return StereoFailure("joint", "no view is seen by both camera and projector")
-    T0 = [
-        np.asarray(T_cam_target0[i]) @ invert(np.asarray(T_proj_target0[j])) for i, j in pairs
-    ]
+    T0 = [np.asarray(T_cam_target0[i]) @ invert(np.asarray(T_proj_target0[j])) for i, j in pairs]
     T_cp0 = average_pose(T0)
     flags = flags or CalibrationFlags()
     free = flags.free_mask() if free_intrinsics else np.zeros(10, dtype=bool)
@@ -459,8 +468,7 @@ def stereo_calibrate(
         uvc, Jic, Jpc = project_with_jacobian(ic, P, Xc_all, vc, want_jac)
         Rs = np.array([rodrigues(p[:3]) for p in P])
         Pc = np.einsum("nij,nj->ni", Rs[vp], Xp_all) + P[vp, 3:6]
-        uvp, Jip, Je = project_with_jacobian(ip, e[None], Pc, np.zeros(len(Pc), np.intp),
-                                             want_jac)
+        uvp, Jip, Je = project_with_jacobian(ip, e[None], Pc, np.zeros(len(Pc), np.intp), want_jac)
         r = np.concatenate([w[0] * (uvc - qc_all).ravel(), w[1] * (uvp - qp_all).ravel()])
         if not want_jac:
             return r, None
@@ -535,8 +543,8 @@ def stereo_calibrate(
     cov = covariance_from_jacobian(Jw, float(rw @ rw) / max(1, dof))
     pose_std = np.sqrt(np.clip(np.diag(cov)[2 * nf : 2 * nf + 6], 0.0, None))
     size_c, size_p = camera.image_size, projector.image_size
-    cam = CameraModel.from_params(size_c, *ic[:5], dist=ic[5:10])
-    prj = CameraModel.from_params(size_p, *ip[:5], dist=ip[5:10])
+    cam = CameraModel.from_params(size_c, ic[0], ic[1], ic[2], ic[3], ic[4], ic[5:10])
+    prj = CameraModel.from_params(size_p, ip[0], ip[1], ip[2], ip[3], ip[4], ip[5:10])
     return StereoResult(
         method="joint",
         T_cam_proj=invert(pose_matrix(e)),
@@ -551,10 +559,14 @@ def stereo_calibrate(
         pose_std=pose_std,
         free_intrinsics=free_intrinsics,
         notes=notes,
-        info={"nfev": int(res.nfev), "message": str(res.message),
-              "T_cam_proj_from_poses": T_cp0.tolist(),
-              "pose_spread_deg": float(max(
-                  math.degrees(rotation_angle(T[:3, :3], T_cp0[:3, :3])) for T in T0))},
+        info={
+            "nfev": int(res.nfev),
+            "message": str(res.message),
+            "T_cam_proj_from_poses": T_cp0.tolist(),
+            "pose_spread_deg": float(
+                max(math.degrees(rotation_angle(T[:3, :3], T_cp0[:3, :3])) for T in T0)
+            ),
+        },
     )
 
 
@@ -596,14 +608,24 @@ def stereo_calibrate_opencv(
         ids.append(cam_obs.view_ids[i])
     if not objs:
         return StereoFailure("opencv", "no view shares ≥ 6 corners between camera and projector")
-    f = cv2.CALIB_USE_INTRINSIC_GUESS | opencv_flags(flags) if free_intrinsics else (
-        cv2.CALIB_FIX_INTRINSIC
+    f = (
+        cv2.CALIB_USE_INTRINSIC_GUESS | opencv_flags(flags)
+        if free_intrinsics
+        else (cv2.CALIB_FIX_INTRINSIC)
     )
     crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, 500, 1e-15)
     try:
         out = cv2.stereoCalibrate(
-            objs, qa, qb, camera.K.copy(), camera.dist.copy(), projector.K.copy(),
-            projector.dist.copy(), camera.image_size, criteria=crit, flags=f,
+            objs,
+            qa,
+            qb,
+            camera.K.copy(),
+            camera.dist.copy(),
+            projector.K.copy(),
+            projector.dist.copy(),
+            camera.image_size,
+            criteria=crit,
+            flags=f,
         )
     except cv2.error as err:
         return StereoFailure("opencv", f"cv2.stereoCalibrate failed: {err}".strip())
@@ -616,7 +638,7 @@ def stereo_calibrate_opencv(
     # per-view board poses from the camera (solvePnP) to score both devices
     poses, rc, rp = [], [], []
     for X, a, b in zip(objs, qa, qb, strict=True):
-        ok, rv, tv = cv2.solvePnP(X, a, cam.K, cam.dist, flags=cv2.SOLVEPNP_ITERATIVE)
+        _, rv, tv = cv2.solvePnP(X, a, cam.K, cam.dist, flags=cv2.SOLVEPNP_ITERATIVE)
         T_ct = make_T(rodrigues(np.ravel(rv)), np.ravel(tv))
         poses.append(T_ct)
         Xd = X.reshape(-1, 3).astype(np.float64)
@@ -713,8 +735,8 @@ def calibrate_projector(
 
     flags = flags or CalibrationFlags()
     pflags = projector_flags or flags
-    cam = camera_calibration if camera_calibration is not None else calibrate_zhang(
-        camera_obs, flags
+    cam = (
+        camera_calibration if camera_calibration is not None else calibrate_zhang(camera_obs, flags)
     )
     camera_model = cam.camera if isinstance(cam, CalibrationResult) else None
     pobs, transfers = projector_observations(
@@ -732,19 +754,28 @@ def calibrate_projector(
         cobs = cam.observations.subset([cam.observations.view_ids.index(v) for v in common])
         pobs2 = prj.observations.subset([prj.observations.view_ids.index(v) for v in common])
         stereo = stereo_calibrate(
-            cobs, pobs2, cam.camera, prj.camera,
-            [cam_poses[v] for v in common], [prj_poses[v] for v in common],
+            cobs,
+            pobs2,
+            cam.camera,
+            prj.camera,
+            [cam_poses[v] for v in common],
+            [prj_poses[v] for v in common],
         )
         stereo_cv = stereo_calibrate_opencv(cobs, pobs2, cam.camera, prj.camera)
         stereo_joint = stereo_calibrate(
-            cobs, pobs2, cam.camera, prj.camera,
-            [cam_poses[v] for v in common], [prj_poses[v] for v in common],
-            free_intrinsics=True, flags=flags,
+            cobs,
+            pobs2,
+            cam.camera,
+            prj.camera,
+            [cam_poses[v] for v in common],
+            [prj_poses[v] for v in common],
+            free_intrinsics=True,
+            flags=flags,
         )
         if stereo_joint:
             stereo_joint.method = "joint-intrinsics"
     else:
-        why = cam.reason if not cam else getattr(prj, "reason", "projector calibration failed")
+        why = getattr(cam, "reason", "") or getattr(prj, "reason", "projector calibration failed")
         stereo = StereoFailure("joint", f"no stereo: {why}")
         stereo_cv = StereoFailure("opencv", f"no stereo: {why}")
         stereo_joint = StereoFailure("joint-intrinsics", f"no stereo: {why}")
@@ -857,8 +888,11 @@ def triangulate_column(
     T = np.asarray(T_cam_proj, dtype=np.float64)
     R, c = T[:3, :3], T[:3, 3]
     d = camera.rays(q)
-    v = (np.full(len(u), projector.cy) if v_p_hint is None
-         else np.asarray(v_p_hint, dtype=np.float64).reshape(-1).copy())
+    v = (
+        np.full(len(u), projector.cy)
+        if v_p_hint is None
+        else np.asarray(v_p_hint, dtype=np.float64).reshape(-1).copy()
+    )
     v = np.where(np.isfinite(v), v, projector.cy)
     Tpc = invert(T)
     P = np.full((len(u), 3), np.nan)
@@ -924,7 +958,9 @@ def reconstruct(
         raise ValueError(f"unknown mode {mode!r} (uv, u, v)")
     ok = np.all(np.isfinite(P), axis=1)
     return PointCloud(
-        P[ok], q[ok], corr.modulation[corr.mask][ok],
+        P[ok],
+        q[ok],
+        corr.modulation[corr.mask][ok],
         {"mode": mode, "method": method if mode == "uv" else "plane", "image_size": (W, H)},
     )
 
@@ -973,8 +1009,12 @@ def write_ply(path: str | Path, points: ArrayLike, values: ArrayLike | None = No
     rec["x"], rec["y"], rec["z"] = P[:, 0], P[:, 1], P[:, 2]
     if values is not None:
         rec["value"] = np.asarray(values, dtype=np.float32).reshape(-1)
-    head = ["ply", "format binary_little_endian 1.0", "comment boresim point cloud, camera frame, mm",
-            f"element vertex {len(P)}"]
+    head = [
+        "ply",
+        "format binary_little_endian 1.0",
+        "comment boresim point cloud, camera frame, mm",
+        f"element vertex {len(P)}",
+    ]
     head += [f"property float {n}" for n, _ in cols]
     head.append("end_header")
     path = Path(path)
@@ -1011,7 +1051,11 @@ def rotvec_deg(T: ArrayLike) -> Array:
 
 #: Seed 2 Eq. 4: the Basler camera's A and kc (1296×966).
 SEED2_CAMERA = CameraModel.from_params(
-    (1296, 966), 1953.98628, 1975.60256, 442.81141, 143.97243,
+    (1296, 966),
+    1953.98628,
+    1975.60256,
+    442.81141,
+    143.97243,
     dist=(-0.44429, 0.48021, 0.00267, 0.00165, 0.0),
 )
 
@@ -1035,15 +1079,20 @@ def seed2_rig(scale: int = 4) -> tuple[CameraModel, CameraModel, Array]:
     s = float(scale)
     w, h = c.image_size
     cam = CameraModel.from_params(
-        (int(w // scale), int(h // scale)), c.fx / s, c.fy / s,
-        (c.cx + 0.5) / s - 0.5, (c.cy + 0.5) / s - 0.5, dist=c.dist,
+        (int(w // scale), int(h // scale)),
+        c.fx / s,
+        c.fy / s,
+        (c.cx + 0.5) / s - 0.5,
+        (c.cy + 0.5) / s - 0.5,
+        dist=c.dist,
     )
     proj = CameraModel.from_params((1024, 768), 2000.0, 2000.0, 512.0, 700.0)
     T = make_T(euler_xyz_deg((-20.0, -14.0, 0.0)), (120.0, 0.0, 10.0))
     return cam, proj, T
 
 
-#: Board poses (rotation_deg xyz, translation_mm) of scenes/seed2_projector_camera.toml.
+#: Board poses (rotation_deg xyz, translation_mm): the first 12 of the seed 2 preset as first
+#: written (copied here so that the tests do not move when the preset is edited).
 SEED2_BOARD_POSES: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = (
     ((10.234, 19.87, 3.439), (-32.433, 31.785, 439.598)),
     ((-14.616, 7.0, 6.88), (-31.269, 57.882, 411.287)),
@@ -1066,3 +1115,301 @@ def seed2_board_pose(i: int) -> Array:
 
     rot, t = SEED2_BOARD_POSES[i]
     return make_T(euler_xyz_deg(rot), t)
+
+
+def magnification(corr: fr.Correspondence) -> float:
+    """Median DMD px per camera px of a correspondence: ``sqrt|det ∂(u_p, v_p)/∂(u, v)|``.
+
+    Camera-side errors (corner detection) reach the projector multiplied by about this
+    factor, which is why projector reprojection errors exceed the camera's when the
+    projector samples the board more finely than the camera.
+    """
+    du_x = np.diff(corr.u_p, axis=1)[:-1]
+    dv_x = np.diff(corr.v_p, axis=1)[:-1]
+    du_y = np.diff(corr.u_p, axis=0)[:, :-1]
+    dv_y = np.diff(corr.v_p, axis=0)[:, :-1]
+    det = np.abs(du_x * dv_y - du_y * dv_x)
+    det = det[np.isfinite(det)]
+    return float(np.sqrt(np.median(det))) if det.size else float("nan")
+
+
+# --------------------------------------------------------------------------- datasets
+
+
+@dataclass
+class FringePose:
+    """The fringe frames of one board pose of a dataset, grouped for decoding.
+
+    Attributes
+    ----------
+    pose_index : index into the scene's ``trajectory.target_poses``.
+    T_cam_target : (4, 4) true pose (from frames.json; synthetic datasets).
+    stacks : one :class:`~boresim.calib.fringe.FrameStack` per (pattern set, axis).
+    white, black : (H, W) DN of the full-on / full-off frames, or None.
+    truth : the pose's truth arrays (proj_uv, mask, position_cam_mm) when present.
+    T_cam_proj : (4, 4) true projector pose from frames.json, or None.
+    """
+
+    pose_index: int
+    T_cam_target: Array | None
+    stacks: list[fr.FrameStack]
+    white: Array | None
+    black: Array | None
+    truth: dict[str, NDArray[Any]]
+    T_cam_proj: Array | None
+    frame_ids: list[str]
+
+
+def load_fringe_poses(root: str | Path, *, with_truth: bool = True) -> dict[int, FringePose]:
+    """Group a dataset's ``kind = "fringe"`` frames by board pose and pattern set.
+
+    Frame ids ``fringe-PPPP-SS-KIND-AXIS-KK`` (``boresim.render.fringe``) give the pose and
+    set; each frame's ``pattern`` entry gives kind, axis, shift index, period and bit count.
+    """
+    import re
+
+    from boresim.dataset import open_dataset
+
+    ds = open_dataset(root)
+    groups: dict[int, dict[tuple[int, str, str], list[tuple[int, dict[str, Any]]]]] = {}
+    meta: dict[int, dict[str, Any]] = {}
+    for f in ds.of_kind("fringe"):
+        m = re.match(r"fringe-(\d+)-(\d+)-", str(f["id"]))
+        pat = f.get("pattern", {})
+        if m is None or not pat:
+            log.warning("frame %s: not a fringe frame id/pattern this reader knows", f["id"])
+            continue
+        pose, sset = int(m.group(1)), int(m.group(2))
+        key = (sset, str(pat.get("kind")), str(pat.get("axis") or "-"))
+        groups.setdefault(pose, {}).setdefault(key, []).append((int(pat.get("shift_index", 0)), f))
+        meta.setdefault(pose, f)
+    out: dict[int, FringePose] = {}
+    for pose, sets in sorted(groups.items()):
+        stacks: list[fr.FrameStack] = []
+        white = black = None
+        ids: list[str] = []
+        for (_, kind, axis), frames in sorted(sets.items()):
+            frames.sort(key=lambda t: t[0])
+            imgs = np.stack([ds.image(f).astype(np.float64) for _, f in frames])
+            ids += [str(f["id"]) for _, f in frames]
+            p0 = frames[0][1]["pattern"]
+            if kind == "white":
+                white = imgs[0]
+            elif kind == "black":
+                black = imgs[0]
+            elif kind in ("trapezoidal", "sinusoidal", "gray"):
+                spec = fr.PatternSpec(
+                    kind,  # type: ignore[arg-type]
+                    "x" if axis == "x" else "y",
+                    float(p0.get("period_px") or 32.0),
+                    int(p0.get("count") or len(frames)),
+                    int(p0.get("n_bits") or p0.get("count") or len(frames)),
+                )
+                if len(frames) != spec.count:
+                    log.warning(
+                        "pose %d: %s/%s has %d of %d frames; skipped",
+                        pose,
+                        kind,
+                        axis,
+                        len(frames),
+                        spec.count,
+                    )
+                    continue
+                stacks.append(fr.FrameStack(spec, imgs))
+        f0 = meta[pose]
+        truth: dict[str, NDArray[Any]] = {}
+        if with_truth:
+            try:
+                truth = ds.truth(f0)
+            except Exception as err:
+                log.info("pose %d: no truth (%s)", pose, err)
+        T_ct = np.asarray(f0["T_cam_target"], float) if "T_cam_target" in f0 else None
+        T_cp = np.asarray(f0["T_cam_proj"], float) if "T_cam_proj" in f0 else None
+        out[pose] = FringePose(pose, T_ct, stacks, white, black, truth, T_cp, ids)
+    return out
+
+
+def saturation_level_dn(camera_json: Mapping[str, Any]) -> float | None:
+    """The DN at which the sensor clips: min(ADC full scale, full well × gain + black)."""
+    bits = camera_json.get("bit_depth")
+    nm = camera_json.get("noise_model") or {}
+    levels = []
+    if bits:
+        levels.append(float(2 ** int(bits) - 1))
+    fw, g = nm.get("full_well_e"), nm.get("gain_dn_per_e")
+    if fw and g:
+        levels.append(float(fw) * float(g) + float(nm.get("black_level_dn") or 0.0))
+    return min(levels) if levels else None
+
+
+def true_projector(root: str | Path) -> tuple[CameraModel | None, Array | None]:
+    """The true projector model and ``T_cam_proj`` of a synthetic dataset (or None)."""
+    from boresim.dataset import open_dataset
+
+    ds = open_dataset(root)
+    scene = ds.scene or {}
+    pj = scene.get("projector")
+    if not isinstance(pj, dict):
+        return None, None
+    from boresim.scene import Projector
+
+    p = Projector.model_validate(pj)
+    return p.model(), p.T_cam_proj.matrix()
+
+
+def decode_dataset(
+    root: str | Path, *, phase: str = "trapezoidal", **kwargs: Any
+) -> tuple[dict[int, fr.Correspondence | fr.FringeFailure], dict[int, FringePose]]:
+    """Decode the correspondence of every board pose of a dataset."""
+    from boresim.dataset import open_dataset
+
+    ds = open_dataset(root)
+    poses = load_fringe_poses(root)
+    size = None
+    pj = (ds.scene or {}).get("projector")
+    if isinstance(pj, dict) and "resolution" in pj:
+        size = (int(pj["resolution"][0]), int(pj["resolution"][1]))
+    if size is None:
+        raise ValueError(f"{root}: the dataset does not say the projector's resolution")
+    sat = saturation_level_dn(ds.camera)
+    out: dict[int, fr.Correspondence | fr.FringeFailure] = {}
+    for i, fp in poses.items():
+        out[i] = fr.decode_correspondence(
+            fp.stacks,
+            size,
+            phase_kind=phase,
+            white=fp.white,
+            black=fp.black,
+            saturation_dn=sat,
+            **kwargs,
+        )
+    return out, poses
+
+
+@dataclass
+class DatasetCalibration:
+    """``boresim calibrate projector`` on one dataset: results per transfer method + truth."""
+
+    results: dict[str, ProjectorCalibration]
+    decode_errors: dict[int, dict[str, float]]
+    decode_failures: dict[int, str]
+    flag_counts: dict[int, dict[str, int]]
+    true_camera: CameraModel | None
+    true_projector: CameraModel | None
+    true_T_cam_proj: Array | None
+    magnification: float
+    info: dict[str, Any] = field(default_factory=dict)
+
+    def evaluation(self) -> dict[str, Any]:
+        """Errors against the truth, per transfer method and stereo solver."""
+        ev: dict[str, Any] = {}
+        for name, r in self.results.items():
+            e: dict[str, Any] = {}
+            for key, cal in (
+                ("camera", r.camera),
+                ("projector", r.projector),
+                ("projector_opencv", r.projector_opencv),
+            ):
+                truth = self.true_camera if key == "camera" else self.true_projector
+                if isinstance(cal, CalibrationResult) and truth is not None:
+                    e[key] = {**intrinsic_errors(cal.camera, truth), "rms_px": cal.rms_px}
+            for key, st in (
+                ("stereo", r.stereo),
+                ("stereo_joint", r.stereo_joint),
+                ("stereo_opencv", r.stereo_opencv),
+            ):
+                if isinstance(st, StereoResult):
+                    d: dict[str, Any] = {
+                        "rms_camera_px": st.rms_camera_px,
+                        "rms_projector_px": st.rms_projector_px,
+                    }
+                    if self.true_T_cam_proj is not None:
+                        d.update(pose_error(st.T_cam_proj, self.true_T_cam_proj))
+                    e[key] = d
+            ev[name] = e
+        return ev
+
+    def to_dict(self) -> dict[str, Any]:
+        best = self.results.get("homography") or next(iter(self.results.values()), None)
+        sel: dict[str, Any] = {}
+        if best is not None:
+            st = best.stereo_joint if best.stereo_joint else best.stereo
+            if isinstance(st, StereoResult):
+                sel = {
+                    "transfer": best.transfer,
+                    "stereo": st.method,
+                    **{
+                        k: v
+                        for k, v in st.to_dict().items()
+                        if k in ("camera", "projector", "T_cam_proj")
+                    },
+                }
+        return {
+            "selected": sel,
+            "results": {k: v.to_dict() for k, v in self.results.items()},
+            "evaluation": self.evaluation(),
+            "decode_errors_vs_truth": {str(k): v for k, v in self.decode_errors.items()},
+            "decode_failures": {str(k): v for k, v in self.decode_failures.items()},
+            "flag_counts": {str(k): v for k, v in self.flag_counts.items()},
+            "magnification_dmd_per_camera_px": self.magnification,
+            "info": self.info,
+        }
+
+
+def calibrate_projector_dataset(
+    root: str | Path,
+    *,
+    transfers: Sequence[str] = TRANSFER_METHODS,
+    corners: str = "detect",
+    phase: str = "trapezoidal",
+    flags: CalibrationFlags | None = None,
+    timeout_s: float | None = None,
+) -> DatasetCalibration:
+    """Camera, projector and stereo calibration from a dataset's checkerboard + fringe frames.
+
+    Checkerboard frame ``checkerboard-PPPP`` and fringe frames ``fringe-PPPP-…`` of the same
+    pose index PPPP are paired. Corners come from ``boresim.calib.io.load_observations``
+    (detected, or the truth with ``corners="truth"``).
+    """
+    import re
+
+    from boresim.calib.io import load_observations
+
+    loaded = load_observations(root, corners=corners, timeout_s=timeout_s)
+    corrs_by_pose, poses = decode_dataset(root, phase=phase)
+    corrs: dict[str, fr.Correspondence] = {}
+    failures: dict[int, str] = {}
+    errors: dict[int, dict[str, float]] = {}
+    counts: dict[int, dict[str, int]] = {}
+    for vid in loaded.observations.view_ids:
+        m = re.match(r"checkerboard-(\d+)$", vid)
+        if m is None:
+            continue
+        i = int(m.group(1))
+        c = corrs_by_pose.get(i)
+        if isinstance(c, fr.Correspondence):
+            corrs[vid] = c
+    for i, c in corrs_by_pose.items():
+        if not isinstance(c, fr.Correspondence):
+            failures[i] = c.reason
+            continue
+        counts[i] = fr.flag_counts(c.flags)
+        t = poses[i].truth
+        if "proj_uv" in t:
+            errors[i] = c.error_vs(t["proj_uv"], t.get("mask"))
+    results = {}
+    for tm in transfers:
+        results[tm] = calibrate_projector(loaded.observations, corrs, tm, flags=flags)
+    true_p, T_cp = true_projector(root)
+    mags = [magnification(c) for c in corrs.values()]
+    return DatasetCalibration(
+        results,
+        errors,
+        failures,
+        counts,
+        loaded.truth_camera,
+        true_p,
+        T_cp,
+        float(np.nanmedian(mags)) if mags else float("nan"),
+        {"dataset": str(root), "corners": corners, "phase": phase, "views_paired": len(corrs)},
+    )

@@ -43,6 +43,14 @@ SUBPIX_EPS_PX = 1e-4
 SUBPIX_WIN_FRACTION = 0.35
 SUBPIX_WIN_MIN = 2
 SUBPIX_WIN_MAX = 11
+#: Images at least this small side (px) are also searched at half size when the full-size
+#: search fails (large squares defeat the classic detector's morphology).
+DETECT_DOWNSCALE_MIN_PX = 480
+#: A refined corner farther than max(MIN_PX, FRACTION · corner spacing) from the position
+#: its grid neighbours predict (local affine fit) is re-refined from that prediction.
+#: Perspective and lens distortion over a 5x5 neighbourhood stay well below this.
+GRID_OUTLIER_MIN_PX = 1.5
+GRID_OUTLIER_FRACTION = 0.05
 
 # --- evaluation ---------------------------------------------------------------------------
 #: Pose solve for the held-out view (seed 1 protocol): Gauss-Newton tolerance.

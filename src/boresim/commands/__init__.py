@@ -4,6 +4,7 @@ and imports nothing heavy at module level (``boresim --help`` must stay fast).""
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 
 def add_scene_arguments(p: argparse.ArgumentParser) -> None:
@@ -17,3 +18,13 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
         metavar="PATH=VALUE",
         help="override a scene field, e.g. --set camera.fx_px=1960 (repeatable)",
     )
+
+
+def console() -> Any:
+    """A rich console on stdout; off a terminal (pipes, CI logs) it is 160 columns wide so
+    tables of figures are not truncated to 80."""
+    import sys
+
+    from rich.console import Console
+
+    return Console(file=sys.stdout, width=None if sys.stdout.isatty() else 160)

@@ -9,7 +9,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 from typing import Any
 
 from boresim.commands import add_scene_arguments
@@ -50,10 +49,10 @@ def feature_rows(features: dict[str, Any]) -> list[tuple[str, ...]]:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from rich.console import Console
     from rich.table import Table
 
     from boresim.cli import StageFailure, UsageError
+    from boresim.commands import console as commands_console
     from boresim.scene import load_scene
 
     scene = load_scene(args.scene, args.overrides)  # SceneError -> exit 2, before any CAD
@@ -69,7 +68,7 @@ def run(args: argparse.Namespace) -> int:
     except (RuntimeError, OSError) as err:  # CAD kernel failure, or the disk: exit 1
         raise StageFailure(str(err)) from err
 
-    console = Console(file=sys.stdout)
+    console = commands_console()
     feats = geo.features
     part = feats.get("part")
     if part is not None:

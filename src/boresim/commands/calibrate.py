@@ -186,10 +186,11 @@ def _run_camera(args: argparse.Namespace) -> int:
 
 
 def _print(loaded: Any, results: dict[str, Any], evals: dict[str, Any], written: list[str]) -> None:
-    from rich.console import Console
     from rich.table import Table
 
-    con = Console()
+    from boresim.commands import console
+
+    con = console()
     frames = loaded.frames
     n_ok = sum(f.ok for f in frames)
     con.print(f"boards found in {n_ok}/{len(frames)} images")

@@ -11,15 +11,14 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import sys
     import time
 
-    from rich.console import Console
     from rich.table import Table
 
     from boresim.bench.demo import Section, run_demo
+    from boresim.commands import console as commands_console
 
-    console = Console(file=sys.stdout)
+    console = commands_console()
     t0 = time.perf_counter()
 
     def show(s: Section) -> None:

@@ -37,6 +37,17 @@ PLUGIN = "boresim_camera"
 NEWTON_ITERATIONS = 20
 
 _registered: set[str] = set()
+#: pixel lists handed to sensors being constructed (``pixel_list`` property = key).
+_pixel_lists: dict[str, tuple[np.ndarray, np.ndarray]] = {}
+_pixel_list_counter = [0]
+
+
+def _opaque_maker(mi: Any, dr: Any) -> Any:
+    """``x -> value`` usable in the sensor: an opaque Dr.Jit scalar in JIT variants (one
+    kernel for all values), a Python float otherwise."""
+    if dr.is_jit_v(mi.Float):
+        return lambda x: dr.opaque(mi.Float, float(x))
+    return lambda x: float(x)
 
 
 def _matrix_to_str(T: np.ndarray) -> str:
@@ -49,27 +60,45 @@ def _make_class(mi: Any, dr: Any) -> type:
 
         def __init__(self, props: Any) -> None:
             mi.Sensor.__init__(self, props)
-            self.fx = float(props.get("fx"))
-            self.fy = float(props.get("fy"))
-            self.cx = float(props.get("cx"))
-            self.cy = float(props.get("cy"))
-            self.skew = float(props.get("skew", 0.0))
             self.dist = [float(props.get(k, 0.0)) for k in ("k1", "k2", "p1", "p2", "k3")]
+            self.has_dist = any(self.dist)
             self.iterations = int(props.get("newton_iterations", NEWTON_ITERATIONS))
-            self.aperture = float(props.get("aperture_radius_mm", 0.0))
-            self.focus = float(props.get("focus_distance_mm", 1.0))
+            self.aperture_on = float(props.get("aperture_radius_mm", 0.0)) > 0.0
             T = np.array([float(x) for x in str(props.get("T_world_cam")).split()]).reshape(4, 4)
             self.T = T
             self.centre_rays = bool(props.get("centre_rays", False))
-            self.m_needs_sample_3 = self.aperture > 0.0
+            self.m_needs_sample_3 = self.aperture_on
             size = self.film().size()
             self.W, self.H = int(size[0]), int(size[1])
+            key = str(props.get("pixel_list", ""))
+            self.pixel_list = _pixel_lists.pop(key) if key else None
+            # Per-frame values enter the kernel as opaque variables, not literals, so one
+            # compiled kernel serves every frame and pose (DESIGN.md §4, kernel cache).
+            c = _opaque_maker(mi, dr)
+            self.c_fx, self.c_fy = c(props.get("fx")), c(props.get("fy"))
+            self.c_cx, self.c_cy = c(props.get("cx")), c(props.get("cy"))
+            self.c_skew = c(props.get("skew", 0.0))
+            self.c_dist = [c(k) for k in self.dist]
+            self.c_aperture = c(props.get("aperture_radius_mm", 0.0))
+            self.c_focus = c(props.get("focus_distance_mm", 1.0))
+            self.c_T = [[c(T[i, j]) for j in range(4)] for i in range(3)]
+            self.c_W, self.c_H = c(self.W), c(self.H)
+            if self.pixel_list is not None:
+                pu, pv = self.pixel_list
+                self.jit = bool(dr.is_jit_v(mi.Float))
+                if self.jit:
+                    self.c_pu, self.c_pv = mi.Float(pu), mi.Float(pv)
+                else:  # scalar variants: one sample per call
+                    self.c_pu, self.c_pv = pu.tolist(), pv.tolist()
+                self.c_n = len(pu)
+                if self.W != self.c_n or self.H != 1:
+                    raise ValueError("a pixel-list film must be (len(pixels), 1)")
 
         # -- the model --------------------------------------------------------------
         def _undistort(self, xd: Any, yd: Any) -> tuple[Any, Any]:
-            k1, k2, p1, p2, k3 = self.dist
+            k1, k2, p1, p2, k3 = self.c_dist
             x, y = mi.Float(xd), mi.Float(yd)
-            if not any(self.dist):
+            if not self.has_dist:
                 return x, y
             for _ in range(self.iterations):
                 r2 = x * x + y * y
@@ -85,34 +114,46 @@ def _make_class(mi: Any, dr: Any) -> type:
                 y = y - (j00 * fy_ - j01 * fx_) / det
             return x, y
 
-        def _local_ray(self, sample2: Any, sample3: Any) -> tuple[Any, Any]:
+        def _pixel(self, sample2: Any) -> tuple[Any, Any]:
+            if self.pixel_list is not None:  # film pixel i ↔ image pixel (pu[i], pv[i])
+                fx = sample2.x * self.c_n
+                if not self.jit:
+                    k = min(int(fx), self.c_n - 1)
+                    return self.c_pu[k] + fx - k - 0.5, self.c_pv[k] + sample2.y - 0.5
+                i = dr.minimum(mi.UInt32(fx), self.c_n - 1)
+                frac = fx - mi.Float(i)
+                u = dr.gather(mi.Float, self.c_pu, i) + frac - 0.5
+                v = dr.gather(mi.Float, self.c_pv, i) + sample2.y - 0.5
+                return u, v
             if self.centre_rays:  # truth buffers: the ray through the pixel centre
-                u, v = dr.floor(sample2.x * self.W), dr.floor(sample2.y * self.H)
-            else:
-                u = sample2.x * self.W - 0.5
-                v = sample2.y * self.H - 0.5
-            yd = (v - self.cy) / self.fy
-            xd = (u - self.cx - self.skew * yd) / self.fx
+                return dr.floor(sample2.x * self.c_W), dr.floor(sample2.y * self.c_H)
+            return sample2.x * self.c_W - 0.5, sample2.y * self.c_H - 0.5
+
+        def _local_ray(self, sample2: Any, sample3: Any) -> tuple[Any, Any]:
+            u, v = self._pixel(sample2)
+            yd = (v - self.c_cy) / self.c_fy
+            xd = (u - self.c_cx - self.c_skew * yd) / self.c_fx
             x, y = self._undistort(xd, yd)
             d = mi.Vector3f(x, y, 1.0)
             o = mi.Point3f(0.0, 0.0, 0.0)
-            if self.aperture > 0.0:
-                a = mi.warp.square_to_uniform_disk_concentric(sample3) * self.aperture
+            if self.aperture_on:
+                a = mi.warp.square_to_uniform_disk_concentric(sample3) * self.c_aperture
                 o = mi.Point3f(a.x, a.y, 0.0)
-                d = mi.Vector3f(x * self.focus - a.x, y * self.focus - a.y, self.focus)
+                f = self.c_focus
+                d = mi.Vector3f(x * f - a.x, y * f - a.y, f)
             return o, dr.normalize(d)
 
         def _to_world(self, o: Any, d: Any) -> tuple[Any, Any]:
-            T = self.T
+            T = self.c_T  # Python floats or opaque Dr.Jit scalars, never numpy scalars
             ow = mi.Point3f(
-                T[0, 0] * o.x + T[0, 1] * o.y + T[0, 2] * o.z + T[0, 3],
-                T[1, 0] * o.x + T[1, 1] * o.y + T[1, 2] * o.z + T[1, 3],
-                T[2, 0] * o.x + T[2, 1] * o.y + T[2, 2] * o.z + T[2, 3],
+                o.x * T[0][0] + o.y * T[0][1] + o.z * T[0][2] + T[0][3],
+                o.x * T[1][0] + o.y * T[1][1] + o.z * T[1][2] + T[1][3],
+                o.x * T[2][0] + o.y * T[2][1] + o.z * T[2][2] + T[2][3],
             )
             dw = mi.Vector3f(
-                T[0, 0] * d.x + T[0, 1] * d.y + T[0, 2] * d.z,
-                T[1, 0] * d.x + T[1, 1] * d.y + T[1, 2] * d.z,
-                T[2, 0] * d.x + T[2, 1] * d.y + T[2, 2] * d.z,
+                d.x * T[0][0] + d.y * T[0][1] + d.z * T[0][2],
+                d.x * T[1][0] + d.y * T[1][1] + d.z * T[1][2],
+                d.x * T[2][0] + d.y * T[2][1] + d.z * T[2][2],
             )
             return ow, dr.normalize(dw)
 
@@ -139,8 +180,8 @@ def _make_class(mi: Any, dr: Any) -> type:
 
         def to_string(self) -> str:
             return (
-                f"BoresimCamera[{self.W}x{self.H}, fx={self.fx}, fy={self.fy}, "
-                f"cx={self.cx}, cy={self.cy}, skew={self.skew}, dist={self.dist}]"
+                f"BoresimCamera[{self.W}x{self.H}, dist={self.dist}, "
+                f"pixel_list={self.pixel_list is not None}]"
             )
 
     return BoresimCamera
@@ -189,6 +230,7 @@ def sensor_dict(
     pixel_format: str | None = None,
     image_size: tuple[int, int] | None = None,
     centre_rays: bool = False,
+    pixels: ArrayLike | None = None,
 ) -> dict[str, Any]:
     """A dict for ``mi.load_dict`` holding the exact camera of ``camera`` at ``T_world_cam``.
 
@@ -208,6 +250,9 @@ def sensor_dict(
         intrinsics are used as given.
     centre_rays : shoot every sample through its pixel centre (for per-pixel truth buffers
         such as the ``position`` AOV; an image rendered so is aliased).
+    pixels : optional (N, 2) integer (u, v) pixels: render only these (the film is N × 1;
+        film pixel ``i`` integrates the square of image pixel ``pixels[i]``). Used for
+        the high-spp second pass over edge pixels (:mod:`boresim.render.checkerboard`).
 
     Notes
     -----
@@ -222,6 +267,18 @@ def sensor_dict(
     if T.shape != (4, 4) or abs(abs(np.linalg.det(T[:3, :3])) - 1.0) > 1e-6:
         raise ValueError("T_world_cam must be a 4x4 rigid transform or a reflection of one")
     w, h = image_size or camera.image_size
+    key = ""
+    if pixels is not None:
+        q = np.asarray(pixels, dtype=np.float64).reshape(-1, 2)
+        if len(q) == 0:
+            raise ValueError("pixels must not be empty")
+        _pixel_list_counter[0] += 1
+        key = f"pixels-{_pixel_list_counter[0]}"
+        _pixel_lists[key] = (
+            np.ascontiguousarray(q[:, 0], np.float32),
+            np.ascontiguousarray(q[:, 1], np.float32),
+        )
+        w, h = len(q), 1
     if pixel_format is None:
         pixel_format = "luminance" if "mono" in str(mi.variant()) else "rgb"
     k1, k2, p1, p2, k3 = (float(x) for x in camera.dist)
@@ -243,6 +300,8 @@ def sensor_dict(
     }
     if centre_rays:
         d["centre_rays"] = True
+    if key:
+        d["pixel_list"] = key
     if camera.aperture_radius_mm > 0:
         d["aperture_radius_mm"] = float(camera.aperture_radius_mm)
         d["focus_distance_mm"] = float(camera.focus_distance_mm or 1.0)

@@ -28,13 +28,19 @@ from numpy.typing import NDArray
 
 from boresim.camera import CameraModel
 from boresim.render.frames import FrameSpec, RenderedFrame
-from boresim.render.radiometry import WHITE_WAVELENGTH_NM, radiance_to_photons
-from boresim.scene import Checkerboard, Scene
+from boresim.render.radiometry import radiance_to_photons
+from boresim.scene import Checkerboard, Lighting, Scene
 from boresim.transforms import apply
 
 log = logging.getLogger(__name__)
 
 KIND = "checkerboard"
+#: default samples per pixel of the second pass over edge pixels (docs/rendering.md).
+EDGE_SPP = 256
+#: coarse samples per board edge used to size the dense sampling of edge_pixel_mask.
+N_COARSE = 257
+#: sampler of the edge pass: measured best render noise per sample (docs/rendering.md).
+EDGE_SAMPLER = "ldsampler"
 
 
 class TargetNotVisibleError(ValueError):
@@ -188,6 +194,75 @@ def sampler_for(spp: int) -> str:
     return "multijitter"
 
 
+# --------------------------------------------------------------------------- edges
+
+
+def edge_segments_mm(board: Checkerboard) -> NDArray[np.float64]:
+    """Every straight edge of the printed face where the radiance may jump, target frame:
+    the grid lines of the squares (the outer ones included) and the board outline.
+
+    Returns
+    -------
+    (K, 2, 3) float64 — segment end points, mm.
+    """
+    nx, ny = board.squares
+    s, b = board.square_mm, board.border_mm
+    x0, x1, y0, y1 = -s, (nx - 1) * s, -s, (ny - 1) * s
+    segs = [[[x0 + i * s, y0, 0.0], [x0 + i * s, y1, 0.0]] for i in range(nx + 1)]
+    segs += [[[x0, y0 + j * s, 0.0], [x1, y0 + j * s, 0.0]] for j in range(ny + 1)]
+    if b > 0:
+        o = board_outline_mm(board)
+        segs += [[o[k], o[(k + 1) % 4]] for k in range(4)]
+    return np.asarray(segs, dtype=np.float64)
+
+
+def edge_pixel_mask(
+    board: Checkerboard,
+    model: CameraModel,
+    T_cam_target: NDArray[np.float64],
+    spacing_px: float = 0.05,
+    margin_px: float = 0.06,
+) -> NDArray[np.bool_]:
+    """(H, W) bool: pixels whose square meets a projected board edge (analytic).
+
+    Each edge is sampled in the target plane at about ``spacing_px`` in the image, and
+    every pixel within ``margin_px`` (> ``spacing_px``/2) of a sample is marked, so a pixel
+    the edge curve crosses is marked whatever the distortion and perspective.
+    """
+    w, h = model.image_size
+    mask = np.zeros((h, w), dtype=bool)
+    R, t = T_cam_target[:3, :3], T_cam_target[:3, 3]
+    for p0, p1 in edge_segments_mm(board):
+        a = np.linspace(0.0, 1.0, N_COARSE)[:, None]
+        pts = (p0 + a * (p1 - p0)) @ R.T + t
+        front = pts[:, 2] > 1e-6
+        if not front.any():
+            continue
+        q = model.project(pts[front])
+        # coarse steps with an end near the image (a step longer than the margin would
+        # need a segment hundreds of images long)
+        pad = float(max(w, h))
+        near = (q[:, 0] > -pad) & (q[:, 0] < w + pad) & (q[:, 1] > -pad) & (q[:, 1] < h + pad)
+        step = np.linalg.norm(np.diff(q, axis=0), axis=1)
+        step = step[(near[:-1] | near[1:]) & np.isfinite(step)]
+        if len(step) == 0:
+            continue
+        # the densest spacing needed: the longest coarse step, over the coarse step count
+        n = int(min(4e6, math.ceil(step.max() * (N_COARSE - 1) / spacing_px) + 2))
+        a = np.linspace(0.0, 1.0, n)[:, None]
+        pts = (p0 + a * (p1 - p0)) @ R.T + t
+        q = model.project(pts[pts[:, 2] > 1e-6])
+        q = q[np.isfinite(q).all(axis=1)]
+        q = q[(q[:, 0] > -1.5) & (q[:, 0] < w + 0.5) & (q[:, 1] > -1.5) & (q[:, 1] < h + 0.5)]
+        for dx in (-margin_px, margin_px):
+            for dy in (-margin_px, margin_px):
+                iu = np.floor(q[:, 0] + dx + 0.5).astype(np.int64)
+                iv = np.floor(q[:, 1] + dy + 0.5).astype(np.int64)
+                ok = (iu >= 0) & (iu < w) & (iv >= 0) & (iv < h)
+                mask[iv[ok], iu[ok]] = True
+    return mask
+
+
 # --------------------------------------------------------------------------- source
 
 
@@ -199,22 +274,36 @@ class CheckerboardSource:
     ----------
     geometry : optional ``boresim.geometry.Geometry``; its ``target_light``/``target_dark``
         meshes (target frame, mm) are used instead of the built-in exact meshes.
-    radiance_w_m2_sr : radiance of the uniform environment light, W·m⁻²·sr⁻¹. The default
-        puts a light square of the default camera (f/8, 10 ms) near 70 % of full well.
+    radiance_w_m2_sr : radiance of the uniform environment light, W·m⁻²·sr⁻¹; None: the
+        scene's ``lighting.radiance_w_m2_sr`` (default 5.0, which puts a light square of
+        the default camera at f/8 and 10 ms near 66 % of full well).
     reflectance_light, reflectance_dark : diffuse reflectances of the print.
-    wavelength_nm : photon energy used for the (white) light.
+    wavelength_nm : photon energy used for the (white) light; None: the scene's
+        ``lighting.wavelength_nm`` (default 550 nm).
+    edge_spp : samples per pixel of the second pass over the pixels a board edge crosses
+        (:func:`edge_pixel_mask`, plus any pixel of the first pass that is not one of the
+        pure radiances). Every other pixel is exact at any ``spp`` (see the module
+        docstring), so the first pass may use few samples. None or ≤ ``spp``: one pass.
     on_out_of_view : ``"error"``: :meth:`specs` raises :class:`TargetNotVisibleError` for a
         pose showing no corner; ``"flag"``: the frame is rendered and flagged
         (``target_in_view = false`` in frames.json).
     """
 
     geometry: Any = None
-    radiance_w_m2_sr: float = 5.0
+    radiance_w_m2_sr: float | None = None
     reflectance_light: float = 0.85
     reflectance_dark: float = 0.04
-    wavelength_nm: float = WHITE_WAVELENGTH_NM
+    wavelength_nm: float | None = None
     on_out_of_view: Literal["error", "flag"] = "error"
+    edge_spp: int | None = EDGE_SPP
     kind: str = field(default=KIND, init=False)
+
+    def light(self, scene: Scene) -> tuple[float, float]:
+        """(radiance W·m⁻²·sr⁻¹, wavelength nm) of the environment light for ``scene``."""
+        lit = scene.lighting or Lighting()
+        radiance = lit.radiance_w_m2_sr if self.radiance_w_m2_sr is None else self.radiance_w_m2_sr
+        wl = lit.wavelength_nm if self.wavelength_nm is None else self.wavelength_nm
+        return float(radiance), float(wl)
 
     def _board(self, scene: Scene) -> Checkerboard:
         if not isinstance(scene.target, Checkerboard):
@@ -265,7 +354,7 @@ class CheckerboardSource:
             ),
             "light": {
                 "type": "constant",
-                "radiance": {"type": "uniform", "value": float(self.radiance_w_m2_sr)},
+                "radiance": {"type": "uniform", "value": self.light(scene)[0]},
             },
         }
         for name, (V, F) in meshes.items():
@@ -288,7 +377,17 @@ class CheckerboardSource:
             log.warning("%s: the checkerboard shows no corner in the image", spec.id)
         mscene = mi.load_dict(self.scene_dict(scene, spec, mi))
         radiance = np.array(mi.render(mscene, spp=spp), dtype=np.float64)
-        photons = radiance_to_photons(radiance, scene.camera, self.wavelength_nm, exposure_s)
+        if radiance.ndim == 3:
+            radiance = radiance.mean(axis=-1)
+        n_edge = 0
+        edge_spp = int(self.edge_spp or 0)
+        if edge_spp > spp:
+            edge = edge_pixel_mask(board, scene.camera.model(), T) | ~self._pure(scene, radiance)
+            n_edge = int(edge.sum())
+            if n_edge:
+                radiance[edge] = self._render_pixels(scene, spec, mi, mscene, edge, edge_spp)
+        L_env, wavelength_nm = self.light(scene)
+        photons = radiance_to_photons(radiance, scene.camera, wavelength_nm, exposure_s)
         meta = {
             "kind": KIND,
             "pattern": {
@@ -298,13 +397,52 @@ class CheckerboardSource:
             "T_cam_target": T.tolist(),
             "exposure_s": exposure_s,
             "spp": spp,
+            "edge_spp": edge_spp if n_edge else None,
+            "edge_pixels": n_edge,
             "target_in_view": in_view,
             "corners_visible": int(truth["visible"].sum()),
             "corners_total": len(truth["visible"]),
             "light": {
                 "kind": "constant",
-                "radiance_w_m2_sr": self.radiance_w_m2_sr,
-                "wavelength_nm": self.wavelength_nm,
+                "radiance_w_m2_sr": L_env,
+                "wavelength_nm": wavelength_nm,
             },
         }
         return RenderedFrame(photons=photons, truth=truth, meta=meta)
+
+    def _pure(self, scene: Scene, radiance: NDArray[np.float64]) -> NDArray[np.bool_]:
+        """Pixels holding exactly one of the radiances a pixel can have wholly on one face
+        (light, dark, background)."""
+        L = self.light(scene)[0]
+        out = np.zeros(radiance.shape, dtype=bool)
+        for level in (self.reflectance_light * L, self.reflectance_dark * L, L):
+            out |= np.abs(radiance - level) <= 1e-5 * L
+        return out
+
+    def _render_pixels(
+        self,
+        scene: Scene,
+        spec: FrameSpec,
+        mi: Any,
+        mscene: Any,
+        mask: NDArray[np.bool_],
+        spp: int,
+    ) -> NDArray[np.float64]:
+        """Radiance of the ``mask`` pixels rendered at ``spp`` (a pixel-list sensor)."""
+        from boresim.render.camera import sensor_dict
+
+        v, u = np.nonzero(mask)
+        seed = (int(spec.params.get("render_seed", 0)) + 0x9E3779B9) % 2**32
+        sensor = mi.load_dict(
+            sensor_dict(
+                scene.camera,
+                np.eye(4),
+                spp,
+                seed=seed,
+                sampler=EDGE_SAMPLER,
+                pixels=np.stack([u, v], axis=1),
+            )
+        )
+        vals = np.array(mi.render(mscene, sensor=sensor, spp=spp), dtype=np.float64)
+        vals = vals.reshape(len(u), -1).mean(axis=1)
+        return vals

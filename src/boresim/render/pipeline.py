@@ -31,7 +31,7 @@ import boresim
 from boresim.dataset import Dataset, DatasetWriter, camera_json, open_dataset
 from boresim.render.frames import FrameSource, FrameSpec
 from boresim.render.noise import apply_sensor_noise, noise_free_dn
-from boresim.scene import Checkerboard, Scene, scene_to_dict
+from boresim.scene import Checkerboard, Scene, StepTarget, scene_to_dict
 
 log = logging.getLogger(__name__)
 
@@ -96,6 +96,8 @@ def default_sources(scene: Scene, geometry: Any = None) -> list[FrameSource]:
         out += _optional_source("stripe", scene, geometry)
     if scene.projector is not None:
         out += _optional_source("fringe", scene, geometry)
+    if isinstance(scene.target, StepTarget) and scene.trajectory.target_poses:
+        out += _optional_source("steptarget", scene, geometry)
     return out
 
 

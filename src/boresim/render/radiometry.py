@@ -19,14 +19,18 @@ Jacobian carries ``1/(fx·fy)`` and the area change of the lens distortion. Over
     μ_p = L · G · t · λ / (h·c).
 
 The pupil is ``camera.aperture_radius_mm`` when the thin lens is on; a pinhole render (radius
-0) collects light through a radiometric pupil of f-number :data:`DEFAULT_F_NUMBER` (the focal
-length taken as ``√(fx·fy)`` × pixel pitch), so the geometry stays sharp and the photon
-budget stays physical.
+0) collects light through a radiometric pupil of f-number ``camera.f_number`` (default
+:data:`DEFAULT_F_NUMBER`; the focal length taken as ``√(fx·fy)`` × pixel pitch), so the
+geometry stays sharp and the photon budget stays physical.
+
+The per-pixel geometric factor (everything but the pupil area) depends only on the camera
+model and is computed once per process and camera (:func:`pixel_etendue_m2sr` caches it).
 """
 
 from __future__ import annotations
 
 import math
+from collections import OrderedDict
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -36,8 +40,11 @@ from boresim.scene import Camera
 
 PLANCK_J_S = 6.62607015e-34
 LIGHT_SPEED_M_S = 299792458.0
-#: f-number of the radiometric pupil of a pinhole render (aperture_radius_mm = 0).
+#: default f-number of the radiometric pupil of a pinhole render (``camera.f_number``).
 DEFAULT_F_NUMBER = 8.0
+#: cameras whose per-pixel solid-angle map is kept (each map: 8 bytes per pixel).
+_CACHE_SIZE = 4
+_solid_angle_cache: OrderedDict[tuple[object, ...], NDArray[np.float64]] = OrderedDict()
 #: wavelength assumed for broadband (white) illumination, nm.
 WHITE_WAVELENGTH_NM = 550.0
 
@@ -56,7 +63,38 @@ def pupil_radius_mm(camera: Camera) -> float:
     """Radius of the entrance pupil used for the photon budget, mm."""
     if camera.aperture_radius_mm > 0:
         return float(camera.aperture_radius_mm)
-    return focal_length_mm(camera) / (2.0 * DEFAULT_F_NUMBER)
+    return focal_length_mm(camera) / (2.0 * float(camera.f_number))
+
+
+def _pixel_solid_angle_cos(camera: Camera, w: int, h: int) -> NDArray[np.float64]:
+    """``|det ∂(x,y)/∂(u,v)|·cos⁴θ`` per pixel, (H, W) float64, cached per camera model."""
+    key = (
+        w,
+        h,
+        camera.fx_px,
+        camera.fy_px,
+        camera.cx_px,
+        camera.cy_px,
+        camera.skew_px,
+        tuple(camera.dist),
+    )
+    hit = _solid_angle_cache.get(key)
+    if hit is not None:
+        _solid_angle_cache.move_to_end(key)
+        return hit
+    model = camera.model()
+    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
+    q = np.stack([u, v], axis=-1).reshape(-1, 2)
+    xy = undistort_normalized(model.pixels_to_normalized(q), model.dist)
+    det_dist = np.linalg.det(_distort_jacobian(xy, model.dist))
+    det_uv = 1.0 / (abs(det_dist) * model.fx * model.fy)
+    cos2 = 1.0 / (1.0 + np.sum(xy * xy, axis=-1))
+    out = (det_uv * cos2 * cos2).reshape(h, w)
+    out.setflags(write=False)
+    _solid_angle_cache[key] = out
+    while len(_solid_angle_cache) > _CACHE_SIZE:
+        _solid_angle_cache.popitem(last=False)
+    return out
 
 
 def pixel_etendue_m2sr(
@@ -66,18 +104,11 @@ def pixel_etendue_m2sr(
 
     Returns
     -------
-    (H, W) float64.
+    (H, W) float64 (a new array; the solid-angle map behind it is cached per camera).
     """
-    model = camera.model()
     w, h = image_size or camera.image_size
-    u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
-    q = np.stack([u, v], axis=-1).reshape(-1, 2)
-    xy = undistort_normalized(model.pixels_to_normalized(q), model.dist)
-    det_dist = np.linalg.det(_distort_jacobian(xy, model.dist))
-    det_uv = 1.0 / (abs(det_dist) * model.fx * model.fy)
-    cos2 = 1.0 / (1.0 + np.sum(xy * xy, axis=-1))
     area_m2 = math.pi * (pupil_radius_mm(camera) * 1e-3) ** 2
-    return (area_m2 * det_uv * cos2 * cos2).reshape(h, w)
+    return area_m2 * _pixel_solid_angle_cos(camera, int(w), int(h))
 
 
 def radiance_to_photons(
@@ -105,8 +136,9 @@ def radiance_to_photons(
         L = L.mean(axis=-1)
     t = camera.exposure_s if exposure_s is None else float(exposure_s)
     G = pixel_etendue_m2sr(camera, (L.shape[1], L.shape[0]))
-    photons = np.clip(L, 0.0, None) * G * t / photon_energy_j(wavelength_nm)
-    return photons.astype(np.float32)
+    G *= t / photon_energy_j(wavelength_nm)
+    G *= np.maximum(L, 0.0)
+    return G.astype(np.float32)
 
 
 def photons_to_radiance(

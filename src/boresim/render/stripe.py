@@ -65,6 +65,13 @@ MAX_TEXTURE = 16384
 CURVE_SAMPLES_PER_COLUMN = 4
 #: Offset (mm) of shadow rays from the surface.
 SHADOW_EPS_MM = 0.02
+#: Second render pass over the stripe band (docs/rendering.md, "Speed"): samples per
+#: pixel, sampler, the fraction of the first pass's peak that marks a band pixel, and the
+#: dilation (px) of the band.
+BAND_SPP = 64
+BAND_SAMPLER = "ldsampler"
+BAND_THRESHOLD = 1e-3
+BAND_HALF_WIDTH_PX = 3
 
 
 class RenderError(ValueError):
@@ -503,6 +510,26 @@ def _mirror_crossing(o_virtual_b: Array, p_b: Array, mirror: P.MirrorGeom, Tb: A
 # --------------------------------------------------------------------------- source
 
 
+#: camera-mirror coverage maps kept per (probe, camera): they do not change between frames.
+_COVERAGE_CACHE_SIZE = 4
+_coverage_cache: dict[tuple[str, str], NDArray[np.float32]] = {}
+
+
+def camera_coverage(probe: Probe, camera: Any) -> NDArray[np.float32]:
+    """:func:`boresim.render.probe.camera_aperture_coverage`, cached per probe and camera
+    (the same for every station of a scan). Returns a read-only (H, W) float32 array."""
+    cam = camera.model_copy(update={"exposure_s": 1.0, "sensor": type(camera.sensor)()})
+    key = (probe.model_dump_json(), cam.model_dump_json())
+    hit = _coverage_cache.get(key)
+    if hit is None:
+        hit = P.camera_aperture_coverage(probe, camera.model())
+        hit.setflags(write=False)
+        if len(_coverage_cache) >= _COVERAGE_CACHE_SIZE:
+            _coverage_cache.pop(next(iter(_coverage_cache)))
+        _coverage_cache[key] = hit
+    return hit
+
+
 def _check_probe_in_bore(part: Any, probe: Probe, Tb: Array) -> None:
     pts = {
         "camera": np.zeros(3),
@@ -529,6 +556,10 @@ class StripeSource:
     geometry : optional ``boresim.geometry.Geometry`` whose ``meshes["part"]`` (trimesh,
         bore frame) is rendered instead of the built-in heightfield mesh.
     albedo : diffuse reflectance of the wall.
+    band_spp : samples per pixel of the second pass over the stripe band (pixels of the
+        first pass above :data:`BAND_THRESHOLD` of its peak, and rows within
+        :data:`BAND_HALF_WIDTH_PX` of the truth centreline, dilated by that much); the rest
+        of the image (indirect light only) keeps ``spp``. None or ≤ ``spp``: one pass.
     max_depth : path depth (2 = direct light only); None: ``scene.render.max_depth``.
     mesh_tolerance_mm : chord error of the built-in mesh; None: ``scene.mesh.tolerance_mm``.
     """
@@ -537,7 +568,57 @@ class StripeSource:
     albedo: float = 0.5
     max_depth: int | None = None
     mesh_tolerance_mm: float | None = None
+    band_spp: int | None = BAND_SPP
     kind: str = field(default=KIND, init=False)
+
+    @staticmethod
+    def band_mask(
+        radiance: NDArray[np.float64], stripe_px: NDArray[np.float64], coverage: Any
+    ) -> NDArray[np.bool_]:
+        """(H, W) bool: the pixels of the second pass (see ``band_spp``)."""
+        h, w = radiance.shape
+        peak = float(radiance.max())
+        band = radiance > BAND_THRESHOLD * peak if peak > 0 else np.zeros((h, w), dtype=bool)
+        v = stripe_px[..., 1].ravel()
+        u = stripe_px[..., 0].ravel()
+        ok = np.isfinite(v)
+        if ok.any():
+            band[np.clip(np.rint(v[ok]).astype(np.int64), 0, h - 1), u[ok].astype(np.int64)] = True
+        k = BAND_HALF_WIDTH_PX
+        pad = np.pad(band, k)
+        grown = np.zeros_like(band)
+        for dy in range(2 * k + 1):
+            for dx in range(2 * k + 1):
+                grown |= pad[dy : dy + h, dx : dx + w]
+        return grown & (np.asarray(coverage) > 0)
+
+    def _render_pixels(
+        self,
+        scene: Scene,
+        spec: FrameSpec,
+        mi: Any,
+        mscene: Any,
+        optics: StationOptics,
+        mask: NDArray[np.bool_],
+        spp: int,
+    ) -> NDArray[np.float64]:
+        """Radiance of the ``mask`` pixels at ``spp`` (a pixel-list sensor, same scene)."""
+        from boresim.render.camera import sensor_dict
+
+        v, u = np.nonzero(mask)
+        seed = (int(spec.params.get("render_seed", scene.seed)) + 0x9E3779B9) % 2**32
+        sensor = mi.load_dict(
+            sensor_dict(
+                scene.camera,
+                optics.T_bore_cam_v,
+                spp,
+                seed=seed,
+                sampler=BAND_SAMPLER,
+                pixels=np.stack([u, v], axis=1),
+            )
+        )
+        vals = np.array(mi.render(mscene, sensor=sensor, spp=spp), dtype=np.float64)
+        return np.asarray(vals.reshape(len(u), -1).mean(axis=1))
 
     def _check(self, scene: Scene) -> tuple[Any, Probe, Laser]:
         missing = [n for n in ("part", "probe", "laser") if getattr(scene, n) is None]
@@ -587,16 +668,24 @@ class StripeSource:
                 f"(station z = {station.z_mm} mm)"
             )
         model = scene.camera.model()
-        coverage = P.camera_aperture_coverage(probe, model)
+        coverage = camera_coverage(probe, scene.camera)
         truth["mask"] = coverage > 0.5
         spp = int(spec.params.get("spp", scene.render.spp))
         exposure_s = float(spec.params.get("exposure_s", scene.camera.exposure_s))
         mi = set_variant(variant)
         tex = laser_texture(probe, laser, optics.working_distance_mm)
         d = self.scene_dict(scene, spec, mi, optics, mesh, tex, spp)
-        radiance = np.array(mi.render(mi.load_dict(d), spp=spp), dtype=np.float64)
+        mscene = mi.load_dict(d)
+        radiance = np.array(mi.render(mscene, spp=spp), dtype=np.float64)
         if radiance.ndim == 3:
             radiance = radiance.mean(axis=-1)
+        band_spp = int(self.band_spp or 0)
+        n_band = 0
+        if band_spp > spp:
+            band = self.band_mask(radiance, truth["stripe_px"], coverage)
+            n_band = int(band.sum())
+            if n_band:
+                radiance[band] = self._render_pixels(scene, spec, mi, mscene, optics, band, band_spp)
         radiance *= coverage * probe.camera_mirror.reflectance
         photons = radiance_to_photons(radiance, scene.camera, laser.wavelength_nm, exposure_s)
         meta = {
@@ -616,6 +705,8 @@ class StripeSource:
             },
             "exposure_s": exposure_s,
             "spp": spp,
+            "band_spp": band_spp if n_band else None,
+            "band_pixels": n_band,
             "stripe_points": n_pts,
         }
         return RenderedFrame(photons=photons.astype(np.float32), truth=truth, meta=meta)

@@ -1,0 +1,96 @@
+"""``boresim sweep SWEEP.toml -o DIR``: run a parameter sweep (docs/benchmarks.md).
+
+Every grid point × seed × algorithm becomes one row of ``DIR/results.parquet``; plots and
+``DIR/report.md`` follow. Local worker processes by default (``--workers N``, 0 = in this
+process), Dask with ``--scheduler ADDRESS`` or ``--dask-local N``. Rerunning an
+interrupted sweep completes it. Nothing heavy is imported at module level.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from typing import Any
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("sweep", help="sweep file (TOML), e.g. sweeps/zhang_sigma.toml")
+    p.add_argument("-o", "--out", required=True, help="sweep folder (resumed if it exists)")
+    g = p.add_mutually_exclusive_group()
+    g.add_argument(
+        "--workers", type=int, default=None, help="local worker processes (0: in this process)"
+    )
+    g.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler (tcp://host:8786)")
+    g.add_argument("--dask-local", type=int, metavar="N", help="a Dask LocalCluster of N workers")
+    p.add_argument("--threads", type=int, default=None, help="Dr.Jit threads per worker")
+    p.add_argument("--no-plots", action="store_true", help="skip the plots (report only)")
+
+
+def run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+    from rich.table import Table
+
+    from boresim.bench.executors import make_executor
+    from boresim.bench.report import summary_table, write_report
+    from boresim.bench.spec import SweepError, load_sweep
+    from boresim.bench.sweep import read_results, run_sweep
+    from boresim.cli import StageFailure, UsageError
+
+    console = Console(file=sys.stdout)
+    try:
+        spec = load_sweep(args.sweep)
+    except SweepError as err:
+        raise UsageError(str(err)) from None
+    if args.workers is not None and args.workers < 0:
+        raise UsageError("--workers must be >= 0")
+    try:
+        ex = make_executor(
+            args.workers, scheduler=args.scheduler, dask_local=args.dask_local, threads=args.threads
+        )
+    except (RuntimeError, OSError) as err:
+        raise StageFailure(f"cannot start the executor: {err}") from None
+    progress_cb = None
+    prog = None
+    if console.is_terminal:
+        from rich.progress import Progress
+
+        prog = Progress(console=console, transient=True)
+        bars: dict[str, Any] = {}
+
+        def progress_cb(done: int, total: int, what: str) -> None:
+            if what not in bars:
+                bars[what] = prog.add_task(f"{what}s", total=total)
+            prog.update(bars[what], completed=done)
+
+    try:
+        with ex:
+            if prog is not None:
+                prog.start()
+            try:
+                result = run_sweep(spec, args.out, ex, progress=progress_cb)
+            finally:
+                if prog is not None:
+                    prog.stop()
+    except SweepError as err:
+        raise UsageError(str(err)) from None
+    rows = read_results(args.out)
+    report = write_report(spec, rows, args.out, plots=not args.no_plots)
+    header, body = summary_table(spec, rows)
+    table = Table(title=f"{spec.name}: mean over {len(spec.seeds)} seed(s)", title_justify="left")
+    for h in header:
+        if h:
+            table.add_column(h)
+    for r in body:
+        table.add_row(*r[: len([h for h in header if h])])
+    console.print(table)
+    console.print(
+        f"{result.n_run} task(s) run, {result.n_skipped} already done"
+        + (
+            f", {result.n_renders} render(s) ({result.n_renders_cached} cached)"
+            if spec.kind == "stripe_render"
+            else ""
+        )
+        + f" on {result.executor}\n→ {result.table} ({result.n_rows} rows), {report}",
+        soft_wrap=True,
+    )
+    return 0

@@ -1,0 +1,173 @@
+"""``calibrate projector`` and ``reconstruct`` on a dataset in the §6 layout.
+
+The dataset is written here with ``DatasetWriter`` in the layout ``boresim.render.fringe``
+produces (frame ids ``fringe-PPPP-SS-KIND-AXIS-KK`` and ``checkerboard-PPPP``, the
+``pattern`` entry, truth ``proj_uv``/``mask``/``position_cam_mm``), from the analytic
+synthesis, so the reader is tested without the renderer.
+"""
+
+from __future__ import annotations
+
+import argparse
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from boresim.calib import fringe as F
+from boresim.calib import projector as PJ
+from boresim.calib.observations import board_points
+from boresim.dataset import DatasetWriter, camera_json
+from boresim.transforms import apply, euler_xyz_deg, rotvec
+
+CAM, PROJ, T_CP = PJ.seed2_rig(4)
+BOARD = (8, 6)
+SQUARE = 15.0
+SETS = [
+    ("trapezoidal", 32.0, 3, 10),
+    ("gray", 32.0, 3, 10),
+]
+
+
+def _scene() -> dict[str, object]:
+    rot = np.degrees(rotvec(T_CP[:3, :3]))
+    assert np.allclose(euler_xyz_deg((-20.0, -14.0, 0.0)), T_CP[:3, :3])
+    return {
+        "name": "test-fringe",
+        "projector": {
+            "resolution": [1024, 768],
+            "fx_px": PROJ.fx,
+            "fy_px": PROJ.fy,
+            "cx_px": PROJ.cx,
+            "cy_px": PROJ.cy,
+            "dist": [0.0] * 5,
+            "T_cam_proj": {
+                "rotation_deg": [-20.0, -14.0, 0.0],
+                "translation_mm": T_CP[:3, 3].tolist(),
+            },
+        },
+        "rotvec_deg": rot.tolist(),
+    }
+
+
+def write_fringe_dataset(root: Path, n_poses: int, rng: np.random.Generator) -> Path:
+    w = DatasetWriter.create(
+        root,
+        {"scene": _scene(), "seed": 0, "generator": "tests"},
+        camera_json(CAM, {"bit_depth": 12}),
+    )
+    X = board_points(BOARD, SQUARE)
+    for i in range(n_poses):
+        T = PJ.seed2_board_pose(i)
+        q = CAM.project(apply(T, X))
+        w.write_frame(
+            f"checkerboard-{i:04d}",
+            np.zeros((CAM.image_size[1], CAM.image_size[0]), np.uint16),
+            {"corners_px": q, "object_points_mm": X, "visible": np.ones(len(X), bool)},
+            {
+                "kind": "checkerboard",
+                "T_cam_target": T,
+                "pattern": {"inner_corners": list(BOARD), "square_mm": SQUARE},
+            },
+        )
+        specs = [
+            F.PatternSpec(k, a, p, n_steps=n, n_bits=b)  # type: ignore[arg-type]
+            for k, p, n, b in SETS
+            for a in ("x", "y")
+        ]
+        syn = F.synthesize_fringe(
+            CAM,
+            PROJ,
+            T_CP,
+            F.Plane.from_pose(T),
+            specs,
+            rng,
+            signal_dn=800.0,
+            offset_dn=20.0,
+            noise_dn=0.7,
+            gain_dn_per_e=0.1,
+            quantize=True,
+            full_scale_dn=4095.0,
+        )
+        truth = {"proj_uv": syn.proj_uv, "mask": syn.mask, "position_cam_mm": syn.position_cam_mm}
+        # the renderer writes the pose's truth with every frame; the reader needs it once
+        # (first fringe frame of the pose), which keeps this test fast
+        for n_st, st in enumerate(syn.stacks):
+            j = [s[0] for s in SETS].index(st.spec.kind)
+            for k, img in enumerate(st.images):
+                fid = f"fringe-{i:04d}-{j:02d}-{st.spec.kind}-{st.spec.axis}-{k:02d}"
+                tr = truth if n_st == 0 and k == 0 else {"mask": syn.mask}
+                w.write_frame(
+                    fid,
+                    img.astype(np.uint16),
+                    tr,
+                    {
+                        "kind": "fringe",
+                        "T_cam_target": T,
+                        "T_cam_proj": T_CP,
+                        "pattern": {
+                            "kind": st.spec.kind,
+                            "axis": st.spec.axis,
+                            "shift_index": k,
+                            "count": st.spec.count,
+                            "period_px": None if st.spec.kind == "gray" else 32.0,
+                            "n_bits": 10 if st.spec.kind == "gray" else None,
+                        },
+                    },
+                )
+    return root
+
+
+@pytest.fixture(scope="module")
+def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    return write_fringe_dataset(
+        tmp_path_factory.mktemp("fringe") / "ds", 3, np.random.default_rng(4)
+    )
+
+
+def test_load_and_decode(dataset: Path) -> None:
+    corrs, poses = PJ.decode_dataset(dataset)
+    assert sorted(corrs) == [0, 1, 2]
+    for i, c in corrs.items():
+        assert isinstance(c, F.Correspondence)
+        e = c.error_vs(poses[i].truth["proj_uv"], poses[i].truth["mask"])
+        assert poses[i].white is None and len(poses[i].stacks) == 4
+        assert e["coverage"] > 0.99 and e["u_max_px"] < 1.0 and e["v_max_px"] < 1.0
+
+
+def test_calibrate_projector_command(
+    dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from boresim.commands import calibrate_projector as cmd
+
+    p = argparse.ArgumentParser()
+    cmd.add_arguments(p)
+    out = tmp_path / "proj.json"
+    args = p.parse_args([str(dataset), "-o", str(out), "--corners", "truth"])
+    assert cmd.run(args) == 0
+    text = capsys.readouterr().out
+    assert "corner transfer: homography" in text and "corner transfer: bilinear" in text
+    import json
+
+    res = json.loads(out.read_text())
+    ev = res["evaluation"]["homography"]
+    assert abs(ev["projector"]["fx_pct"]) < 1.0
+    assert ev["stereo"]["rotation_deg"] < 0.5 and ev["stereo"]["translation_mm"] < 5.0
+    assert res["selected"]["T_cam_proj"]
+
+    from boresim.commands import reconstruct as rec
+
+    p2 = argparse.ArgumentParser()
+    rec.add_arguments(p2)
+    ply = tmp_path / "cloud.ply"
+    assert (
+        rec.run(
+            p2.parse_args([str(dataset), "-o", str(ply), "--calibration", str(out), "--pose", "1"])
+        )
+        == 0
+    )
+    pts = PJ.read_ply(ply)
+    plane = F.Plane.from_pose(PJ.seed2_board_pose(1))
+    assert len(pts) > 1000
+    assert np.sqrt(np.mean(plane.distance(pts) ** 2)) < 0.5  # mm, estimated calibration
+    assert "distance to the true plane" in capsys.readouterr().out

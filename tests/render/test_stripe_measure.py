@@ -1,0 +1,74 @@
+"""The laser-stripe chain end to end on rendered frames of the seed 1 cylinder: the
+depth–displacement relation calibrated on the stepped grooves, then the depths of the
+1 mm and 2 mm groove arrays by the relative method and by triangulation, scored against
+features.json with the noise-derived tolerance (DESIGN.md §8)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from boresim.calib import groove as G
+from boresim.calib import laser_tolerances as tol
+from boresim.dataset import open_dataset
+from boresim.render.pipeline import render_dataset
+from boresim.scene import Scene, load_scene, scene_from_dict, scene_to_dict
+
+PRESET = Path(__file__).resolve().parents[2] / "scenes" / "seed1_cylinder.toml"
+
+
+def small_cylinder_scene(stations: list[tuple[float, float]], spp: int = 16) -> Scene:
+    """seed1_cylinder at 1/4 scale (348×260, intrinsics scaled about the pixel centres),
+    a 0.4 mm sheet (σ ≈ 1 px here) at 2.5 mW (peak ≈ 75 % of full scale, no clipping)."""
+    s = 0.25
+    sc = load_scene(PRESET)
+    cam = sc.camera
+    d = scene_to_dict(sc)
+    d["name"] = "seed1_cylinder_small"
+    d["camera"].update(
+        image_size=[348, 260],
+        fx_px=cam.fx_px * s,
+        fy_px=cam.fy_px * s,
+        cx_px=(cam.cx_px + 0.5) * s - 0.5,
+        cy_px=(cam.cy_px + 0.5) * s - 0.5,
+        # the photon level this test was sized for (the preset itself uses 35 µs at f/11)
+        exposure_s=0.01,
+        f_number=8.0,
+    )
+    d["laser"].update(thickness_mm=0.4, power_mw=2.5)
+    d["render"].update(spp=spp)
+    d["trajectory"] = {"probe_poses": [{"z_mm": z, "roll_deg": r} for z, r in stations]}
+    return scene_from_dict(d)
+
+
+#: smooth bore (reference) | stepped section 1 at three rolls | 1 mm groove | 2 mm groove.
+#: The sheet meets the nominal wall 30 mm ahead of the probe; a groove floor of depth d is
+#: lit where the sheet enters the groove at least d before its far edge, so the stations
+#: put the sheet 1 mm (d = 1) and 0.5 mm (d = 2) inside the groove's +z edge.
+STATIONS = [(50.0, 0.0), (20.0, -8.0), (20.0, 0.0), (20.0, 8.0), (132.0, 0.0), (202.5, 0.0)]
+
+
+def test_groove_depths_on_rendered_cylinder(tmp_path: Path, variant: str) -> None:
+    scene = small_cylinder_scene(STATIONS)
+    render_dataset(scene, tmp_path / "ds", variant=variant)
+    ds = open_dataset(tmp_path / "ds")
+    frames = G.stripe_frames_profiles(ds)
+    assert len(frames) == len(STATIONS)
+    assert ds.scene is not None
+    cal, ref, steps = G.calibrate_laser_dataset(frames, ds.scene["part"])
+    assert isinstance(cal, G.LaserCalibration), getattr(cal, "reason", "")
+    assert len(ref) == 1 and len(steps) == 3
+    assert cal.relation.residual_mm < tol.DEPTH_MODEL_FLOOR_MM
+    scores = G.score_plateaus(frames, cal, G.part_features(ds), ds.camera["noise_model"])
+    grooves = {s.feature: s for s in scores if "groove" in s.feature}
+    assert "s3.groove1" in grooves and "s4.groove1" in grooves, sorted(grooves)
+    for s in grooves.values():
+        # the noise floor is well below the model floor at this photon budget
+        assert 0 < s.sigma_h_mm < tol.DEPTH_MODEL_FLOOR_MM
+        assert abs(s.err_relative_mm) <= s.tol_mm, s.to_dict()
+        assert abs(s.err_triangulated_mm) <= s.tol_mm, s.to_dict()
+    # every plateau (steps, lands, bore) is matched to the CAD table and within tolerance
+    for s in scores:
+        assert abs(s.err_triangulated_mm) <= s.tol_mm, s.to_dict()
+        assert np.isfinite(s.err_relative_mm) and abs(s.err_relative_mm) <= s.tol_mm
