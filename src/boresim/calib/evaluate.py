@@ -57,7 +57,7 @@ def _initial_pose(camera: CameraModel, X: Array, q: Array) -> Array:
         A[0::2, 8:12] = -xy[:, :1] * Xh
         A[1::2, 4:8] = Xh
         A[1::2, 8:12] = -xy[:, 1:2] * Xh
-        P = np.linalg.svd(A)[2][-1].reshape(3, 4)
+        P = np.linalg.svd(A, full_matrices=False)[2][-1].reshape(3, 4)
         s = 1.0 / np.cbrt(np.linalg.det(P[:, :3]))
         P = P * s
         M, t = P[:, :3], P[:, 3]

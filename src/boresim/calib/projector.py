@@ -52,6 +52,7 @@ from boresim.calib.model import (
 )
 from boresim.calib.observations import Observations
 from boresim.calib.result import Calibration, CalibrationResult
+from boresim.calib.zhang import homography_dlt
 from boresim.camera import CameraModel, undistort_normalized
 from boresim.transforms import apply, invert, make_T, rodrigues, rotation_angle, rotvec
 
@@ -84,31 +85,9 @@ class CornerTransfer:
 
 
 def fit_homography(src: Array, dst: Array) -> Array:
-    """Least-squares homography ``dst ~ H src`` (3, 3), ``H[2, 2] = 1``: Hartley-normalised
-    DLT solved through the 9×9 normal matrix (the window fits are many and small)."""
-
-    def norm(p: Array) -> Array:
-        c = p.mean(axis=0)
-        d = float(np.mean(np.linalg.norm(p - c, axis=1)))
-        s = math.sqrt(2.0) / d if d > 0 else 1.0
-        return np.array([[s, 0.0, -s * c[0]], [0.0, s, -s * c[1]], [0.0, 0.0, 1.0]])
-
-    Ts, Td = norm(src), norm(dst)
-    s_ = src @ Ts[:2, :2].T + Ts[:2, 2]
-    d_ = dst @ Td[:2, :2].T + Td[:2, 2]
-    n = len(s_)
-    A = np.zeros((2 * n, 9))
-    A[0::2, 0:2] = s_
-    A[0::2, 2] = 1.0
-    A[0::2, 6:8] = -d_[:, :1] * s_
-    A[0::2, 8] = -d_[:, 0]
-    A[1::2, 3:5] = s_
-    A[1::2, 5] = 1.0
-    A[1::2, 6:8] = -d_[:, 1:2] * s_
-    A[1::2, 8] = -d_[:, 1]
-    _, vecs = np.linalg.eigh(A.T @ A)
-    H = np.linalg.inv(Td) @ vecs[:, 0].reshape(3, 3) @ Ts
-    return np.asarray(H / H[2, 2])
+    """Least-squares homography ``dst ~ H src`` (3, 3), ``H[2, 2] = 1``: the normalised DLT
+    of :func:`boresim.calib.zhang.homography_dlt` (a thin SVD: the window fits are many)."""
+    return homography_dlt(src, dst)
 
 
 def _apply_h(H: Array, p: Array) -> Array:

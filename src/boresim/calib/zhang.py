@@ -57,7 +57,7 @@ def homography_dlt(src_xy: ArrayLike, dst_uv: ArrayLike) -> Array:
     A[1::2, 5] = 1.0
     A[1::2, 6:8] = -d[:, 1:2] * s
     A[1::2, 8] = -d[:, 1]
-    Hn = np.linalg.svd(A)[2][-1].reshape(3, 3)
+    Hn = np.linalg.svd(A, full_matrices=False)[2][-1].reshape(3, 3)  # (2N, 9): thin SVD
     H = np.linalg.inv(Td) @ Hn @ Ts
     return H / H[2, 2]
 
