@@ -12,7 +12,9 @@ Prints, in one run:
    camera and projector reprojection RMS and the magnification that explains their ratio;
 5. reconstructed plane, sphere and cylinder: RMS deviation from the true surface (µm).
 
-Usage: ``python benchmarks/bench_fringe.py [--scale 4] [--views 12] [--png PATH]``.
+Usage: ``python benchmarks/bench_fringe.py [--scale 4] [--views 12] [--png PATH]``; the plot
+goes to ``$TMPDIR/boresim-bench/fringe_blur.png`` unless ``--png`` says otherwise (never into
+the repository tree by default).
 """
 
 from __future__ import annotations
@@ -240,7 +242,11 @@ def main() -> None:
     ap.add_argument("--scale", type=int, default=4, help="camera downscale of seed 2 (1 = full)")
     ap.add_argument("--views", type=int, default=12)
     ap.add_argument("--corner-sigma", type=float, default=0.05)
-    ap.add_argument("--png", default="benchmarks/out/fringe_blur.png")
+    import tempfile
+    from pathlib import Path
+
+    default_png = Path(tempfile.gettempdir()) / "boresim-bench" / "fringe_blur.png"
+    ap.add_argument("--png", default=str(default_png), help="blur-curve plot (PNG)")
     args = ap.parse_args()
 
     sig = [0.0, 0.5, 1.0, 1.5, 2.0, 2.5, 3.0, 4.0, 5.0]
@@ -276,8 +282,6 @@ def main() -> None:
         import matplotlib
 
         matplotlib.use("Agg")
-        from pathlib import Path
-
         import matplotlib.pyplot as plt
 
         Path(args.png).parent.mkdir(parents=True, exist_ok=True)

@@ -193,7 +193,9 @@ def main() -> None:
                 name="DMD 1024x768",
                 # cy = 700 of 768: the projector throws above its axis, so it is tilted
                 # down onto the board (lights 885 of 960 corners of the 20 poses).
-                T_cam_proj=Pose(rotation_deg=(-20.0, -14.0, 0.0), translation_mm=(120.0, 0.0, 10.0)),
+                T_cam_proj=Pose(
+                    rotation_deg=(-20.0, -14.0, 0.0), translation_mm=(120.0, 0.0, 10.0)
+                ),
                 patterns=[
                     PatternSet(kind="trapezoidal", period_px=32.0),
                     PatternSet(kind="sinusoidal", period_px=32.0, n_steps=4),

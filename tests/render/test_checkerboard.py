@@ -76,8 +76,10 @@ def test_detected_corners_match_analytic_projection(rendered_set):
     e = np.concatenate(errs)
     bias = np.linalg.norm(e.mean(axis=0))
     rms = np.sqrt(np.mean(np.sum(e**2, axis=1)))
-    print(f"corner bias {bias:.4f} px, RMS {rms:.4f} px, mean |e| "
-          f"{np.mean(np.linalg.norm(e, axis=1)):.4f} px over {len(e)} corners")
+    print(
+        f"corner bias {bias:.4f} px, RMS {rms:.4f} px, mean |e| "
+        f"{np.mean(np.linalg.norm(e, axis=1)):.4f} px over {len(e)} corners"
+    )
     assert bias <= 0.02, f"mean bias {bias:.4f} px"
     assert rms <= 0.05, f"RMS {rms:.4f} px"
 

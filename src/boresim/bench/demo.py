@@ -103,7 +103,7 @@ def _render(ctx: DemoContext, scene: Scene, name: str) -> Path:
     out = ctx.out / name
     report = render_dataset(scene, out)
     log.info(
-        "%s: %d rendered, %d reused (%s)", name, report.rendered, report.skipped, report.variant
+        "%s: %d rendered, %d reused (%s)", name, len(report.rendered), len(report.skipped), report.variant
     )
     ctx.results.setdefault("variant", report.variant)
     return out

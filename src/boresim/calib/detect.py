@@ -7,8 +7,14 @@ Robustness measures, each against a measured failure:
   8 bits and sees a black image otherwise.
 - **Fast rejection first.** ``findChessboardCorners`` with ``CALIB_CB_FAST_CHECK`` returns
   in milliseconds when no board is present; without it the detector can search dark noisy
-  images for minutes (issue 4). The full search then runs only when the fast check passes,
-  and ``findChessboardCornersSB`` is the fallback.
+  images for minutes (issue 4). The full search then runs only when the fast check passes;
+  a large image is searched again at half size (large squares defeat the classic detector's
+  morphology), and ``findChessboardCornersSB`` is the last candidate.
+- **Grid consistency.** Each refined corner is checked against the position its grid
+  neighbours predict (local homography); outliers are re-refined from there, and a set that
+  stays inconsistent is rejected, so the next candidate detector gets its turn. A
+  silently misplaced corner (seen: 9 px off on a steeply tilted rendered board) never
+  reaches a calibration.
 - **Wall-clock guard.** :func:`detect_corners_guarded` runs the search in a worker process
   and abandons it (terminating the worker) after ``timeout_s``: a frame is then reported as
   not found, never hangs a calibration.
@@ -24,6 +30,7 @@ from __future__ import annotations
 
 import logging
 import time
+from collections.abc import Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -120,24 +127,76 @@ def detect_corners(
     inner_corners : (nx, ny) inner corners per row and per column.
     try_sb : fall back to ``findChessboardCornersSB`` when the classic detector fails.
     """
-    import cv2
 
     t0 = time.perf_counter()
     nx, ny = int(inner_corners[0]), int(inner_corners[1])
     f = stretch(image)
     u8 = np.round(f * 255.0).astype(np.uint8)
-    found, corners, detector = _find(u8, (nx, ny), try_sb)
-    if not found and min(u8.shape) >= tol.DETECT_DOWNSCALE_MIN_PX:
+    reasons: list[str] = []
+    for detector, corners in _candidates(u8, (nx, ny), try_sb):
+        refined = _refine_checked(f, corners, nx, ny)
+        if isinstance(refined, str):
+            reasons.append(f"{detector}: {refined}")
+            continue
+        out, info = refined
+        out, ambiguous = _fix_orientation(f, out, nx, ny)
+        return CornerDetection(out, (nx, ny), detector, time.perf_counter() - t0, ambiguous, info)
+    why = "; ".join(reasons) if reasons else "not found"
+    return DetectionFailure(f"board {nx}x{ny} {why}", time_s=time.perf_counter() - t0)
+
+
+def _candidates(
+    u8: NDArray[Any], pattern: tuple[int, int], try_sb: bool
+) -> Iterator[tuple[str, Any]]:
+    """Initial corner sets, most trusted first, each tried only if the previous one failed
+    (not found, or found but inconsistent after refinement)."""
+    import cv2
+
+    nx, ny = pattern
+    found, corners = _find_classic(u8, pattern)
+    if found:
+        yield "classic", corners
+    elif min(u8.shape) >= tol.DETECT_DOWNSCALE_MIN_PX:
         # Large images with large squares defeat the classic detector's fixed-size
         # morphology (measured on rendered 1392x1040 boards); half size finds them, and the
-        # corners are refined at full size below. Pixel centres: full = 2·half + 0.5.
+        # corners are refined at full size. Pixel centres: full = 2·half + 0.5.
         small = cv2.resize(u8, (u8.shape[1] // 2, u8.shape[0] // 2), interpolation=cv2.INTER_AREA)
-        found, corners, detector = _find(small, (nx, ny), try_sb)
-        if found and corners is not None:
-            corners = np.asarray(corners, np.float32) * 2.0 + 0.5
-            detector += "/2"
-    if not found or corners is None or len(corners) != nx * ny:
-        return DetectionFailure(f"board {nx}x{ny} not found", time_s=time.perf_counter() - t0)
+        found, corners = _find_classic(small, pattern)
+        if found:
+            yield "classic/2", np.asarray(corners, np.float32) * 2.0 + 0.5
+    if try_sb:
+        # The SB detector is slower but places corners better on steeply tilted boards,
+        # where the classic detector's initial corners can be many pixels off (measured: a
+        # cluster of 9 corners 9 px off on a 348x260 render).
+        found, corners = cv2.findChessboardCornersSB(
+            u8, pattern, flags=cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE
+        )
+        if found and corners is not None and len(corners) == nx * ny:
+            yield "sb", corners
+
+
+def _find_classic(u8: NDArray[Any], pattern: tuple[int, int]) -> tuple[bool, Any]:
+    """OpenCV's classic detector, with the fast check first (it rejects empty images in ms)."""
+    import cv2
+
+    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
+    found, corners = cv2.findChessboardCorners(u8, pattern, flags=flags | cv2.CALIB_CB_FAST_CHECK)
+    if found:
+        found, corners = cv2.findChessboardCorners(u8, pattern, flags=flags)
+    ok = bool(found) and corners is not None and len(corners) == pattern[0] * pattern[1]
+    return ok, corners
+
+
+def _refine_checked(
+    f: NDArray[np.float32], corners: Any, nx: int, ny: int
+) -> tuple[Array, dict[str, Any]] | str:
+    """cornerSubPix with a window scaled to the corner spacing, then a grid-consistency check:
+    each corner against the position its neighbours predict. A corner the detector placed far
+    off can be refined onto the wrong feature (seen: one corner 11.7 px off on a rendered
+    board); outliers are re-refined from the prediction, and if any stay off the set is
+    rejected (a reason string is returned)."""
+    import cv2
+
     c = np.asarray(corners, dtype=np.float32).reshape(-1, 1, 2)
     g = c.reshape(ny, nx, 2).astype(np.float64)
     spacing = min(
@@ -148,54 +207,22 @@ def detect_corners(
     crit = (cv2.TERM_CRITERIA_EPS + cv2.TERM_CRITERIA_COUNT, tol.SUBPIX_MAX_ITER, tol.SUBPIX_EPS_PX)
     out = np.asarray(cv2.cornerSubPix(f, c, (half, half), (-1, -1), crit), np.float64)
     out = out.reshape(-1, 2)
-    # A corner the detector placed far off can be refined onto the wrong feature (seen: one
-    # corner 11.7 px off on a rendered board). Check each corner against the position its
-    # grid neighbours predict, re-refine outliers from there, and give up if they stay off.
     limit = max(tol.GRID_OUTLIER_MIN_PX, tol.GRID_OUTLIER_FRACTION * spacing)
     bad = _grid_outliers(out, nx, ny, limit)
     n_rerefined = int(bad.sum())
     if n_rerefined:
-        pred = _grid_prediction(out, nx, ny)
-        start = pred[bad].astype(np.float32).reshape(-1, 1, 2)
-        out[bad] = np.asarray(cv2.cornerSubPix(f, start, (half, half), (-1, -1), crit)).reshape(
-            -1, 2
-        )
+        start = _grid_prediction(out, nx, ny)[bad].astype(np.float32).reshape(-1, 1, 2)
+        again = cv2.cornerSubPix(f, start, (half, half), (-1, -1), crit)
+        out[bad] = np.asarray(again, np.float64).reshape(-1, 2)
         still = _grid_outliers(out, nx, ny, limit)
         if still.any():
-            return DetectionFailure(
-                f"board {nx}x{ny}: {int(still.sum())} corner(s) inconsistent with the grid",
-                time_s=time.perf_counter() - t0,
-            )
-    out, ambiguous = _fix_orientation(f, out, nx, ny)
-    return CornerDetection(
-        out,
-        (nx, ny),
-        detector,
-        time.perf_counter() - t0,
-        ambiguous,
-        {
-            "subpix_half_window_px": half,
-            "corner_spacing_px": spacing,
-            "corners_rerefined": n_rerefined,
-        },
-    )
-
-
-def _find(u8: NDArray[Any], pattern: tuple[int, int], try_sb: bool) -> tuple[bool, Any, str]:
-    """OpenCV's classic detector (fast check first), then the SB detector as a fallback."""
-    import cv2
-
-    flags = cv2.CALIB_CB_ADAPTIVE_THRESH | cv2.CALIB_CB_NORMALIZE_IMAGE
-    found, corners = cv2.findChessboardCorners(u8, pattern, flags=flags | cv2.CALIB_CB_FAST_CHECK)
-    if found:
-        found, corners = cv2.findChessboardCorners(u8, pattern, flags=flags)
-    if found:
-        return True, corners, "classic"
-    if try_sb:
-        found, corners = cv2.findChessboardCornersSB(
-            u8, pattern, flags=cv2.CALIB_CB_NORMALIZE_IMAGE | cv2.CALIB_CB_EXHAUSTIVE
-        )
-    return bool(found), corners, "sb"
+            return f"{int(still.sum())} corner(s) inconsistent with the grid"
+    info = {
+        "subpix_half_window_px": half,
+        "corner_spacing_px": spacing,
+        "corners_rerefined": n_rerefined,
+    }
+    return out, info
 
 
 def _grid_prediction(c: Array, nx: int, ny: int, reach: int = 2) -> Array:

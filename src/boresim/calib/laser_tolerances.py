@@ -48,6 +48,21 @@ MIN_CONTROL_POINTS = 4
 MIN_ROW_POINTS = 3
 #: Fewest stripe points on a face to fit the stripe line there.
 MIN_FACE_STRIPE_POINTS = 5
+#: Stripe-line fit on a face: a stripe centre further than this (px) from the consensus line
+#: is an outlier (a noise speck, a centre on a riser or a dot). A rendered stripe's centres
+#: scatter ≲ 0.1 px about their line; dim frames give isolated specks anywhere in a column.
+FACE_STRIPE_INLIER_PX = 1.5
+#: A face's stripe crossing its row at less than this angle (deg) gives no usable crossing
+#: (the cross ratio's crossing moves by δ/sin γ); such a row is a Table-2 check row when the
+#: stripe also lies on its feature points.
+MIN_CROSSING_ANGLE_DEG = 15.0
+#: A row lies in the light plane (seed 1 Table 2 check) when its feature points are within
+#: this (px, RMS) of the stripe line on its face.
+ROW_IN_PLANE_PX = 1.0
+#: Feature-point (dark disc) detection: a pixel counts as dark when it is darker than this
+#: fraction of the local background (grey closing), so shading across the disc (ambient
+#: occlusion by the next step's riser) does not pull the centroid.
+DOT_DARK_FRACTION = 0.5
 
 # --- grooves and wear -----------------------------------------------------------------------
 #: Fewest rows in a stripe segment (a step, groove or land) for its displacement to count.

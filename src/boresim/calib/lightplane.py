@@ -330,6 +330,44 @@ def _intersect_lines(c1: Array, d1: Array, c2: Array, d2: Array) -> Array | None
     return np.asarray(c1 + t[0] * d1)
 
 
+def _robust_line(p: Array, inlier: float) -> tuple[Array, Array, int] | None:
+    """Consensus line through (N, 2) points with outliers: (centroid, direction, inliers).
+
+    Deterministic RANSAC (pairs of points half the set apart, in their order along the
+    principal axis) with inlier distance ``inlier``, then total least squares on the
+    inliers and one 3.5·MAD pass. None when fewer than ``MIN_FACE_STRIPE_POINTS`` agree.
+    """
+    n_min = tol.MIN_FACE_STRIPE_POINTS
+    if len(p) < n_min:
+        return None
+    c0, d0 = _fit_line_2d(p)
+    p = p[np.argsort((p - c0) @ d0)]
+    n = len(p)
+    best, best_n = None, 0
+    for i in range(0, max(1, n - n // 2), max(1, n // 40)):
+        j = min(n - 1, i + max(1, n // 2))
+        dd = p[j] - p[i]
+        nn = float(np.hypot(*dd))
+        if nn == 0:
+            continue
+        nrm = np.array([-dd[1], dd[0]]) / nn
+        k = int((np.abs((p - p[i]) @ nrm) <= inlier).sum())
+        if k > best_n:
+            best, best_n = (p[i], nrm), k
+    if best is None or best_n < n_min:
+        return None
+    keep = np.abs((p - best[0]) @ best[1]) <= inlier
+    c, d = _fit_line_2d(p[keep])
+    r = (p[keep] - c) @ np.array([-d[1], d[0]])
+    mad = 1.4826 * np.median(np.abs(r - np.median(r)))
+    if mad > 0:
+        k2 = np.abs(r - np.median(r)) <= 3.5 * mad
+        if k2.sum() >= n_min:
+            c, d = _fit_line_2d(p[keep][k2])
+            return c, d, int(k2.sum())
+    return c, d, int(keep.sum())
+
+
 def _normalized(camera: CameraModel, q_px: Array) -> Array:
     return undistort_normalized(camera.pixels_to_normalized(q_px), camera.dist)
 
@@ -432,14 +470,24 @@ def control_points(
                 notes.append(f"{name} row {ri}: {int(on_face.sum())} stripe points on its face")
                 continue
             pts = st_xy[on_face]
-            sc, sd = _fit_line_2d(pts)
-            # one pass of outlier rejection (3.5 robust σ) against stray centres
-            r = (pts - sc) @ np.array([-sd[1], sd[0]])
-            mad = 1.4826 * np.median(np.abs(r - np.median(r)))
-            if mad > 0:
-                keep = np.abs(r - np.median(r)) <= 3.5 * mad
-                if keep.sum() >= tol.MIN_FACE_STRIPE_POINTS:
-                    sc, sd = _fit_line_2d(pts[keep])
+            # the face's extent along the row: its points ± one row length (a face runs
+            # past its first and last feature points; seed 1 Fig. 4)
+            t_pts = (pts - c) @ d
+            t_xy = (xy - c) @ d
+            span = float(np.ptp(t_xy))
+            pts = pts[(t_pts >= t_xy.min() - span) & (t_pts <= t_xy.max() + span)]
+            fitted = _robust_line(pts, tol.FACE_STRIPE_INLIER_PX / float(camera.K[0, 0]))
+            if fitted is None:
+                notes.append(f"{name} row {ri}: {len(pts)} stripe points on its face")
+                continue
+            sc, sd, n_in = fitted
+            gamma = math.degrees(math.asin(min(1.0, abs(float(d[0] * sd[1] - d[1] * sd[0])))))
+            if gamma < tol.MIN_CROSSING_ANGLE_DEG:
+                notes.append(
+                    f"{name} row {ri}: stripe at {gamma:.1f}° to the row "
+                    f"(< {tol.MIN_CROSSING_ANGLE_DEG}°), no crossing"
+                )
+                continue
             cpt = _intersect_lines(c, d, sc, sd)
             if cpt is None:
                 notes.append(f"{name} row {ri}: stripe parallel to the row")
@@ -667,13 +715,26 @@ def table2_distances(
 # --------------------------------------------------------------------------- datasets
 
 
-def detect_dots(image: ArrayLike, expected_px: ArrayLike, radius_px: float) -> Array:
+def detect_dots(
+    image: ArrayLike, expected_px: ArrayLike, radius_px: float, noise_dn: float = 0.0
+) -> Array:
     """Blob centroids (px) of dark feature points near their expected pixels.
 
-    The background is a grey closing of the image (removes dark spots smaller than the
-    kernel); darkness = background − image, thresholded at half the local background;
-    the centroid is darkness-weighted within ``2·radius_px`` of each expected point
-    (correspondence by proximity: a real rig would use coded marks or a coarse pose).
+    The background ``b`` is a grey closing of the image (removes dark spots smaller than the
+    kernel); a pixel's darkness is the *fraction* ``f = 1 − I/b`` of the background it
+    lacks, kept where ``f ≥ DOT_DARK_FRACTION`` and ``b > 3·noise_dn``. Normalising by the
+    local background makes the disc uniform under shading: the absolute darkness ``b − I``
+    pulled centroids 0.3–0.6 px towards the brighter side on treads shaded by the next
+    step's riser (measured on rendered frames). The centroid is ``f``-weighted within
+    ``2·radius_px`` of each expected point (correspondence by proximity: a real rig would
+    use coded marks or a coarse pose).
+
+    Parameters
+    ----------
+    image : (H, W) — digital numbers.
+    expected_px : (N, 2) float64 — approximate pixels of the points.
+    radius_px : disc radius in the image (px).
+    noise_dn : image noise std (DN); darker backgrounds are ignored.
 
     Returns
     -------
@@ -686,21 +747,24 @@ def detect_dots(image: ArrayLike, expected_px: ArrayLike, radius_px: float) -> A
     bg = cv2.morphologyEx(
         img, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
     )
-    dark = np.clip(bg - img, 0, None)
-    dark[dark < 0.5 * bg] = 0.0
+    ok_bg = bg > max(3.0 * float(noise_dn), 1e-6)
+    frac = np.zeros_like(img)
+    np.divide(bg - img, bg, out=frac, where=ok_bg)
+    frac = np.clip(frac, 0.0, 1.0)
+    frac[frac < tol.DOT_DARK_FRACTION] = 0.0
     q = np.asarray(expected_px, dtype=np.float64).reshape(-1, 2)
     out = np.full_like(q, np.nan)
     h, w = img.shape
     win = math.ceil(2 * radius_px)
+    yy, xx = np.mgrid[-win : win + 1, -win : win + 1]
     for i, (u, v) in enumerate(q):
         if not (np.isfinite(u) and win <= u < w - win and win <= v < h - win):
             continue
         u0, v0 = round(u), round(v)
-        patch = dark[v0 - win : v0 + win + 1, u0 - win : u0 + win + 1]
+        patch = frac[v0 - win : v0 + win + 1, u0 - win : u0 + win + 1]
         s = patch.sum()
         if s <= 0:
             continue
-        yy, xx = np.mgrid[-win : win + 1, -win : win + 1]
         out[i] = (u0 + (xx * patch).sum() / s, v0 + (yy * patch).sum() / s)
     return out
 
@@ -711,10 +775,12 @@ def views_from_dataset(
     """Step-target views of every ``light_plane`` frame: dots by :func:`detect_dots` (seeded
     by the truth pixels for correspondence only), stripe centres by
     :func:`boresim.calib.stripe.extract_stripe` (one per column); pose left to PnP."""
+    from boresim.calib.groove import _noise_floor_dn
     from boresim.calib.stripe import StripeCentres, extract_stripe
 
     out = []
     cam = ds.camera_model()
+    noise_model = dict(getattr(ds, "camera", {}).get("noise_model") or {})
     for f in ds.of_kind("light_plane"):
         img = ds.image(f).astype(np.float64)
         t = ds.truth(f)
@@ -724,8 +790,11 @@ def views_from_dataset(
         dia = float((scene.get("target") or {}).get("point_diameter_mm", 1.0))
         Z = float(np.nanmedian(np.asarray(t["points_cam_mm"])[..., 2]))
         r_px = 0.5 * dia * float(cam.K[0, 0]) / Z
-        dots = detect_dots(img, exp.reshape(-1, 2), max(r_px, 1.5)).reshape(exp.shape)
-        res = extract_stripe(img, method, scan="cols", min_snr=10.0)
+        # the noise floor matters: a dim frame's dark background clips at 0 DN, the image
+        # estimate collapses to 0 and every noise speck becomes a stripe centre
+        noise = _noise_floor_dn(img, noise_model)
+        dots = detect_dots(img, exp.reshape(-1, 2), max(r_px, 1.5), noise).reshape(exp.shape)
+        res = extract_stripe(img, method, scan="cols", noise_dn=noise)
         stripe = (
             res.points_px(good_only=True) if isinstance(res, StripeCentres) else np.zeros((0, 2))
         )

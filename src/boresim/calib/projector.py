@@ -1198,8 +1198,10 @@ def load_fringe_poses(root: str | Path, *, with_truth: bool = True) -> dict[int,
         f0 = meta[pose]
         truth: dict[str, NDArray[Any]] = {}
         if with_truth:
+            # the renderer writes the pose's truth once and names that frame in the others
+            ref = f0.get("truth_frame")
             try:
-                truth = ds.truth(f0)
+                truth = ds.truth(ds.frame(str(ref)) if ref else f0)
             except Exception as err:
                 log.info("pose %d: no truth (%s)", pose, err)
         T_ct = np.asarray(f0["T_cam_target"], float) if "T_cam_target" in f0 else None

@@ -91,7 +91,7 @@ def _make_class(mi: Any, dr: Any) -> type:
                 else:  # scalar variants: one sample per call
                     self.c_pu, self.c_pv = pu.tolist(), pv.tolist()
                 self.c_n = len(pu)
-                if self.W != self.c_n or self.H != 1:
+                if self.c_n != self.W or self.H != 1:
                     raise ValueError("a pixel-list film must be (len(pixels), 1)")
 
         # -- the model --------------------------------------------------------------

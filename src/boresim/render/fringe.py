@@ -32,6 +32,14 @@ Pattern sets (values in [0, 1]); ``x`` is ``u_p`` for axis ``x``, ``v_p`` for ax
 Truth (analytic): per camera pixel centre, the ray meets the exact target plane; the point
 projected by the projector model gives ``proj_uv`` (u_p, v_p in DMD pixels, (0, 0) = centre of
 the first DMD pixel); ``mask`` marks pixels that see the board and are lit by the projector.
+The truth is the same for every pattern of a pose, so only the pose's first frame carries it
+(``truth/NNNNNN.npz`` with proj_uv, position_cam_mm, mask); the pose's other frames have an
+empty truth file and name that frame in frames.json (``truth_frame``). At full seed-2 size the
+per-frame truth was ≈ 50 MB uncompressed × 36 frames per pose.
+
+Objects: ``FringeSource(surface=SphereObject(...) | CylinderObject(...))`` replaces the plane
+by an exact analytic Mitsuba ``sphere`` / open ``cylinder`` shape given in the target frame
+(placed by each ``T_cam_target``); the truth is the analytic ray–surface intersection.
 """
 
 from __future__ import annotations
@@ -225,6 +233,147 @@ def fringe_truth(
     }
 
 
+# --------------------------------------------------------------------------- objects
+
+
+@dataclass(frozen=True)
+class SphereObject:
+    """A sphere lit by the projector instead of the target plane (target frame, mm).
+
+    Parameters
+    ----------
+    centre_mm : (3,) centre in the target frame, mm.
+    radius_mm : radius, mm. The near (convex) side is seen.
+    """
+
+    centre_mm: tuple[float, float, float]
+    radius_mm: float
+
+    def intersect(self, T_cam_target: Array, dirs: Array) -> Array:
+        """Ray parameter (N,) of the first hit of camera rays ``dirs`` (unit), NaN on a miss."""
+        c = apply(T_cam_target, np.asarray(self.centre_mm, dtype=np.float64)[None])[0]
+        b = -(dirs @ c)
+        disc = b * b - (c @ c - self.radius_mm**2)
+        with np.errstate(invalid="ignore"):
+            t = -b - np.sqrt(disc)
+        return np.where((disc >= 0) & (t > 0), t, np.nan)
+
+    def normal(self, T_cam_target: Array, p: Array) -> Array:
+        """Outward unit normals (N, 3) at camera-frame points ``p`` (mm)."""
+        c = apply(T_cam_target, np.asarray(self.centre_mm, dtype=np.float64)[None])[0]
+        d = p - c
+        return np.asarray(d / np.linalg.norm(d, axis=1, keepdims=True))
+
+    def mitsuba(self, T_cam_target: Array, bsdf: dict[str, Any]) -> dict[str, Any]:
+        c = apply(T_cam_target, np.asarray(self.centre_mm, dtype=np.float64)[None])[0]
+        return {"type": "sphere", "center": c.tolist(), "radius": self.radius_mm, "bsdf": bsdf}
+
+    def to_json(self) -> dict[str, Any]:
+        return {"kind": "sphere", "centre_mm": list(self.centre_mm), "radius_mm": self.radius_mm}
+
+
+@dataclass(frozen=True)
+class CylinderObject:
+    """An open cylinder section lit by the projector (target frame, mm); outside seen.
+
+    Parameters
+    ----------
+    point_mm : (3,) a point on the axis (the section's middle), target frame, mm.
+    axis : (3,) axis direction (any length), target frame.
+    radius_mm : radius, mm. half_length_mm : half the section's length along the axis, mm.
+    """
+
+    point_mm: tuple[float, float, float]
+    axis: tuple[float, float, float]
+    radius_mm: float
+    half_length_mm: float
+
+    def _line(self, T: Array) -> tuple[Array, Array]:
+        p = apply(T, np.asarray(self.point_mm, dtype=np.float64)[None])[0]
+        a = np.asarray(T, dtype=np.float64)[:3, :3] @ np.asarray(self.axis, dtype=np.float64)
+        return p, a / np.linalg.norm(a)
+
+    def intersect(self, T_cam_target: Array, dirs: Array) -> Array:
+        """Ray parameter (N,) of the first hit of camera rays ``dirs`` (unit), NaN on a miss."""
+        p0, a = self._line(T_cam_target)
+        oc = -p0
+        dp = dirs - np.outer(dirs @ a, a)
+        op = oc - (oc @ a) * a
+        A = np.sum(dp * dp, axis=1)
+        B = dp @ op
+        C = op @ op - self.radius_mm**2
+        disc = B * B - A * C
+        with np.errstate(invalid="ignore", divide="ignore"):
+            t = (-B - np.sqrt(disc)) / A
+            s = (oc + t[:, None] * dirs) @ a
+            ok = (disc >= 0) & (t > 0) & (np.abs(s) <= self.half_length_mm)
+        return np.where(ok, t, np.nan)
+
+    def normal(self, T_cam_target: Array, p: Array) -> Array:
+        """Outward unit normals (N, 3) at camera-frame points ``p`` (mm)."""
+        p0, a = self._line(T_cam_target)
+        d = p - p0
+        perp = d - np.outer(d @ a, a)
+        return np.asarray(perp / np.linalg.norm(perp, axis=1, keepdims=True))
+
+    def mitsuba(self, T_cam_target: Array, bsdf: dict[str, Any]) -> dict[str, Any]:
+        p0, a = self._line(T_cam_target)
+        h = self.half_length_mm
+        return {
+            "type": "cylinder",
+            "p0": (p0 - h * a).tolist(),
+            "p1": (p0 + h * a).tolist(),
+            "radius": self.radius_mm,
+            "bsdf": bsdf,
+        }
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "kind": "cylinder",
+            "point_mm": list(self.point_mm),
+            "axis": list(self.axis),
+            "radius_mm": self.radius_mm,
+            "half_length_mm": self.half_length_mm,
+        }
+
+
+FringeObject = SphereObject | CylinderObject
+
+
+def object_truth(
+    camera: CameraModel, proj: Projector, T_cam_target: Array, obj: FringeObject
+) -> dict[str, NDArray[Any]]:
+    """Like :func:`fringe_truth` for a sphere or cylinder object (same keys, same frames).
+
+    A pixel is valid when its ray hits the object, the projector sees the same side of the
+    surface as the camera (convex objects do not shadow themselves) and the point projects
+    onto the DMD.
+    """
+    w, h = camera.image_size
+    d = camera.rays(camera.pixel_grid().reshape(-1, 2))
+    T = np.asarray(T_cam_target, dtype=np.float64)
+    t = obj.intersect(T, d)
+    ok = np.isfinite(t)
+    p = np.nan_to_num(t)[:, None] * d
+    T_cp = proj.T_cam_proj.matrix()
+    p_p = apply(invert(T_cp), p)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        uv = proj.model().project(p_p)
+        pw, ph = proj.resolution
+        ok &= (p_p[:, 2] > 0) & np.isfinite(uv).all(1)
+        ok &= (uv[:, 0] >= -0.5) & (uv[:, 0] <= pw - 0.5) & (uv[:, 1] >= -0.5)
+        ok &= uv[:, 1] <= ph - 0.5
+        nrm = obj.normal(T, np.where(ok[:, None], p, p + 1.0))
+        ok &= (np.sum(nrm * -p, axis=1) > 0) & (np.sum(nrm * (T_cp[:3, 3] - p), axis=1) > 0)
+    uv[~ok] = np.nan
+    p[~ok] = np.nan
+    return {
+        "proj_uv": uv.reshape(h, w, 2),
+        "position_cam_mm": p.reshape(h, w, 3),
+        "mask": ok.reshape(h, w),
+    }
+
+
 # --------------------------------------------------------------------------- source
 
 
@@ -239,13 +388,23 @@ class FringeSource:
     albedo : diffuse reflectance of the target plane.
     oversample : texels per DMD pixel (along the larger focal length).
     pixelated : hold each DMD pixel constant (else the pattern is continuous in u_p).
+    surface : a :class:`SphereObject` or :class:`CylinderObject` rendered instead of the
+        target plane (placed by each target pose), or None for the plane.
     """
 
     geometry: Any = None
     albedo: float = 0.8
     oversample: int = 2
     pixelated: bool = False
+    surface: FringeObject | None = None
     kind: str = field(default=KIND, init=False)
+
+    def truth(self, scene: Scene, T_cam_target: Array) -> dict[str, NDArray[Any]]:
+        """The analytic truth of one pose (see :func:`fringe_truth`, :func:`object_truth`)."""
+        proj = self._projector(scene)
+        if self.surface is not None:
+            return object_truth(scene.camera.model(), proj, T_cam_target, self.surface)
+        return fringe_truth(scene.camera.model(), proj, T_cam_target, _plane_outline(scene))
 
     def _projector(self, scene: Scene) -> Projector:
         if scene.projector is None:
@@ -256,25 +415,22 @@ class FringeSource:
         proj = self._projector(scene)
         if not scene.trajectory.target_poses:
             raise RenderError("fringe frames need trajectory.target_poses (T_cam_target)")
-        outline = _plane_outline(scene)
         out = []
         for i, pose in enumerate(scene.trajectory.target_poses):
-            truth = fringe_truth(scene.camera.model(), proj, pose.matrix(), outline)
+            truth = self.truth(scene, pose.matrix())
             if not truth["mask"].any():
                 raise RenderError(
                     f"trajectory.target_poses.{i}: no camera pixel sees the target lit by "
                     "the projector (target out of view or outside the projector's frustum)"
                 )
+            first: str | None = None
             for j, ps in enumerate(proj.patterns):
                 for fr in pattern_frames(ps):
                     axis = fr["axis"] or "-"
-                    out.append(
-                        FrameSpec(
-                            id=f"{KIND}-{i:04d}-{j:02d}-{fr['kind']}-{axis}-{fr['index']:02d}",
-                            kind=KIND,
-                            params={"pose_index": i, "set_index": j, "frame": fr},
-                        )
-                    )
+                    fid = f"{KIND}-{i:04d}-{j:02d}-{fr['kind']}-{axis}-{fr['index']:02d}"
+                    first = first or fid
+                    params = {"pose_index": i, "set_index": j, "frame": fr, "truth_frame": first}
+                    out.append(FrameSpec(id=fid, kind=KIND, params=params))
         return out
 
     def texture(self, proj: Projector, frame: dict[str, Any], n_bits: int) -> NDArray[np.float32]:
@@ -296,7 +452,8 @@ class FringeSource:
         ps = proj.patterns[int(spec.params["set_index"])]
         frame = dict(spec.params["frame"])
         outline = _plane_outline(scene)
-        truth = fringe_truth(scene.camera.model(), proj, T, outline)
+        truth = self.truth(scene, T)
+        truth_frame = str(spec.params.get("truth_frame") or spec.id)
         spp = int(spec.params.get("spp", scene.render.spp))
         exposure_s = float(spec.params.get("exposure_s", scene.camera.exposure_s))
         grid = projector_texture(proj, self.oversample)
@@ -307,6 +464,11 @@ class FringeSource:
         lo, hi = outline[:, :2].min(0), outline[:, :2].max(0)
         V = np.array([[lo[0], lo[1], 0], [hi[0], lo[1], 0], [hi[0], hi[1], 0], [lo[0], hi[1], 0]])
         F = np.array([[0, 1, 2], [0, 2, 3]], dtype=np.int64)
+        target = (
+            mitsuba_mesh(mi, "target", apply(T, V), F, diffuse(self.albedo))
+            if self.surface is None
+            else self.surface.mitsuba(T, diffuse(self.albedo))
+        )
         d: dict[str, Any] = {
             "type": "scene",
             "integrator": {"type": "path", "max_depth": 2, "hide_emitters": True},
@@ -330,7 +492,7 @@ class FringeSource:
                     "filter_type": "bilinear",
                 },
             },
-            "target": mitsuba_mesh(mi, "target", apply(T, V), F, diffuse(self.albedo)),
+            "target": target,
         }
         radiance = np.array(mi.render(mi.load_dict(d), spp=spp), dtype=np.float64)
         photons = radiance_to_photons(radiance, scene.camera, WHITE_WAVELENGTH_NM, exposure_s)
@@ -350,8 +512,13 @@ class FringeSource:
             "exposure_s": exposure_s,
             "spp": spp,
             "lit_pixels": int(truth["mask"].sum()),
+            "truth_frame": truth_frame,
         }
-        return RenderedFrame(photons=photons, truth=truth, meta=meta)
+        if self.surface is not None:
+            meta["object"] = self.surface.to_json()
+        return RenderedFrame(
+            photons=photons, truth=truth if truth_frame == spec.id else {}, meta=meta
+        )
 
 
 PatternKind = Literal["trapezoidal", "sinusoidal", "gray", "white", "black"]

@@ -667,7 +667,6 @@ class StripeSource:
                 f"{spec.id}: the laser sheet meets the wall nowhere the camera sees "
                 f"(station z = {station.z_mm} mm)"
             )
-        model = scene.camera.model()
         coverage = camera_coverage(probe, scene.camera)
         truth["mask"] = coverage > 0.5
         spp = int(spec.params.get("spp", scene.render.spp))
@@ -685,7 +684,9 @@ class StripeSource:
             band = self.band_mask(radiance, truth["stripe_px"], coverage)
             n_band = int(band.sum())
             if n_band:
-                radiance[band] = self._render_pixels(scene, spec, mi, mscene, optics, band, band_spp)
+                radiance[band] = self._render_pixels(
+                    scene, spec, mi, mscene, optics, band, band_spp
+                )
         radiance *= coverage * probe.camera_mirror.reflectance
         photons = radiance_to_photons(radiance, scene.camera, laser.wavelength_nm, exposure_s)
         meta = {

@@ -1,0 +1,49 @@
+"""Rendered images → detected corners → calibration: the whole camera chain on the renderer's
+output (not on points), scored against the true camera of the scene."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from boresim.bench.demo import _small
+from boresim.calib import calibrate_camera, evaluate
+from boresim.calib.io import load_observations
+from boresim.render.checkerboard import CheckerboardSource
+from boresim.render.pipeline import render_dataset
+from boresim.scene import load_scene
+
+SCENES = Path(__file__).resolve().parents[2] / "scenes"
+
+
+@pytest.fixture(scope="module")
+def seed1_small(tmp_path_factory: pytest.TempPathFactory, variant: str) -> Path:
+    scene = _small(load_scene(SCENES / "seed1_checkerboard.toml"), 4)  # 348x260
+    out = tmp_path_factory.mktemp("seed1-small")
+    render_dataset(scene, out, sources=[CheckerboardSource()], variant=variant)
+    return out
+
+
+def test_rendered_seed1_set_calibrates_to_the_truth(seed1_small: Path) -> None:
+    loaded = load_observations(seed1_small, timeout_s=None)
+    obs = loaded.observations
+    assert obs.n_views == 15, [f.reason for f in loaded.frames if not f.ok]
+    truth = loaded.truth_camera
+    assert truth is not None
+    # Detected corners against the analytic projection: detector + render + sensor noise.
+    rms = [f.truth_rms_px for f in loaded.frames]
+    assert max(rms) < 0.15, rms  # type: ignore[type-var]
+    for method in ("zhang", "opencv"):
+        res = calibrate_camera(obs, method)
+        assert res, getattr(res, "reason", "")
+        ev = evaluate(truth, res)  # type: ignore[arg-type]
+        for name in ("fx", "fy", "cx", "cy"):
+            e = ev.params[name]
+            # Within 4 reported standard deviations (the std is honest: tests/calib) and
+            # within 1 % (seed 1's own errors are 0.5–2.5 %).
+            assert abs(e.abs_error) < 4 * e.std, (method, name, e)
+            assert abs(e.rel_error) < 0.01, (method, name, e)
+        # The residual is the corner noise: RMS ≈ √2·σ with σ ~ the detection error.
+        assert ev.rms_px < 2 * float(np.sqrt(np.mean(np.square(rms)))) + 0.02
