@@ -480,7 +480,7 @@ def control_points(
             if fitted is None:
                 notes.append(f"{name} row {ri}: {len(pts)} stripe points on its face")
                 continue
-            sc, sd, n_in = fitted
+            sc, sd, _ = fitted
             gamma = math.degrees(math.asin(min(1.0, abs(float(d[0] * sd[1] - d[1] * sd[0])))))
             if gamma < tol.MIN_CROSSING_ANGLE_DEG:
                 notes.append(
@@ -712,6 +712,139 @@ def table2_distances(
     return pairwise_distances(triangulate(camera, plane, image_px), names)
 
 
+def in_plane_rows(
+    views: Sequence[StepTargetView], camera: CameraModel, *, face_half_width: float = 0.35
+) -> list[tuple[int, int, Array]]:
+    """Rows that lie in the light plane: seed 1 Table 2's check views.
+
+    A row lies in the plane when the stripe on its face runs along it (at less than
+    ``MIN_CROSSING_ANGLE_DEG``) and through its feature points (RMS distance ≤
+    ``ROW_IN_PLANE_PX``). Such a row gives no control point (no crossing); its feature
+    points, measured through the calibrated plane, give Table 2's distances.
+
+    Returns
+    -------
+    list of (view index, row index, (n, 2) float64 feature pixels of the row).
+    """
+    out = []
+    f = float(camera.K[0, 0])
+    for vi, view in enumerate(views):
+        stripe = np.asarray(view.stripe_px, dtype=np.float64).reshape(-1, 2)
+        stripe = stripe[np.all(np.isfinite(stripe), axis=1)]
+        if len(stripe) < tol.MIN_FACE_STRIPE_POINTS:
+            continue
+        st_xy = _normalized(camera, stripe)
+        lines = []
+        for q in view.rows_image_px:
+            q = np.asarray(q, dtype=np.float64)
+            ok = np.all(np.isfinite(q), axis=1)
+            lines.append(None if ok.sum() < tol.MIN_ROW_POINTS else (_normalized(camera, q[ok]), q))
+        for ri, ln in enumerate(lines):
+            if ln is None:
+                continue
+            xy, q = ln
+            c, d = _fit_line_2d(xy)
+            nrm = np.array([-d[1], d[0]])
+            gaps = [
+                abs(float((o[0].mean(axis=0) - c) @ nrm))
+                for oi, o in enumerate(lines)
+                if o is not None and oi != ri
+            ]
+            half = face_half_width * min(gaps) if gaps else np.inf
+            t = (st_xy - c) @ d
+            t_xy = (xy - c) @ d
+            span = float(np.ptp(t_xy))
+            sel = (np.abs((st_xy - c) @ nrm) <= half) & (t >= t_xy.min() - span)
+            sel &= t <= t_xy.max() + span
+            fitted = _robust_line(st_xy[sel], tol.FACE_STRIPE_INLIER_PX / f)
+            if fitted is None:
+                continue
+            sc, sd, _ = fitted
+            gamma = math.degrees(math.asin(min(1.0, abs(float(d[0] * sd[1] - d[1] * sd[0])))))
+            rms_px = f * float(np.sqrt(np.mean(((xy - sc) @ np.array([-sd[1], sd[0]])) ** 2)))
+            if gamma < tol.MIN_CROSSING_ANGLE_DEG and rms_px <= tol.ROW_IN_PLANE_PX:
+                out.append((vi, ri, q))
+    return out
+
+
+def table2(
+    camera: CameraModel,
+    plane: Plane,
+    rows_px: Sequence[ArrayLike],
+    rows_object_mm: Sequence[ArrayLike] | None = None,
+    names: str = "ABCD",
+) -> dict[str, Any]:
+    """Seed 1 Table 2 from in-plane rows (:func:`in_plane_rows`): the distances between
+    their feature points measured through the calibrated model, averaged over the rows,
+    next to the standard and the paper's measurements.
+
+    ``rows_object_mm`` (each (n, 3), target frame) gives the standard distances; without
+    it they are seed 1's 4/8/12 mm.
+
+    Returns
+    -------
+    dict: ``rows`` (number used), ``distances`` {pair: {standard_mm, measured_mm,
+    error_mm, paper_mm, paper_error_mm, per_row_mm}}; empty ``distances`` when no row.
+    """
+    per: dict[str, list[float]] = {}
+    standard: dict[str, float] = {}
+    for i, q in enumerate(rows_px):
+        for k, v in table2_distances(camera, plane, q, names).items():
+            per.setdefault(k, []).append(v)
+        if rows_object_mm is not None:
+            standard.update(pairwise_distances(rows_object_mm[i], names))
+    dist = {}
+    for k, vals in per.items():
+        std_mm, paper = SEED1_TABLE2_MM.get(k, (math.nan, math.nan))
+        std_mm = standard.get(k, std_mm)
+        m = float(np.mean(vals))
+        dist[k] = {
+            "standard_mm": std_mm,
+            "measured_mm": m,
+            "error_mm": m - std_mm,
+            "paper_mm": paper,
+            "paper_error_mm": paper - std_mm,
+            "per_row_mm": [float(v) for v in vals],
+        }
+    return {"rows": len(rows_px), "distances": dist}
+
+
+def table2_std_mm(
+    camera: CameraModel, fit: PlaneFit, image_px: ArrayLike, sigma_px: float, names: str = "ABCD"
+) -> dict[str, float]:
+    """Predicted std (mm) of each Table-2 distance: the plane's covariance (α, β, d)
+    and iid pixel noise ``sigma_px`` per axis on the feature points, propagated linearly
+    (central differences) through ray ∩ plane and the distance."""
+    q = np.asarray(image_px, dtype=np.float64).reshape(-1, 2)
+    keys = list(pairwise_distances(np.zeros((len(q), 3)), names))
+
+    def dists(pl: Plane, qq: Array) -> Array:
+        D = table2_distances(camera, pl, qq, names)
+        return np.array([D[k] for k in keys])
+
+    pl0 = fit.plane
+    e1, e2 = _tangent_basis(pl0.n)
+    Jp = []
+    for k, h in enumerate((1e-6, 1e-6, 1e-4)):
+        cols = []
+        for sgn in (1.0, -1.0):
+            n = pl0.n + sgn * h * (e1 if k == 0 else e2 if k == 1 else 0.0)
+            dd = pl0.d + (sgn * h if k == 2 else 0.0)
+            s = float(np.linalg.norm(n))
+            cols.append(dists(Plane(n / s, dd / s), q))
+        Jp.append((cols[0] - cols[1]) / (2 * h))
+    J = np.stack(Jp, axis=1)
+    var = np.einsum("ij,jk,ik->i", J, fit.covariance, J)
+    h = 1e-3
+    for i in range(len(q)):
+        for ax in (0, 1):
+            qp, qm = q.copy(), q.copy()
+            qp[i, ax] += h
+            qm[i, ax] -= h
+            var += (float(sigma_px) * (dists(pl0, qp) - dists(pl0, qm)) / (2 * h)) ** 2
+    return {k: float(math.sqrt(v)) for k, v in zip(keys, var, strict=True)}
+
+
 # --------------------------------------------------------------------------- datasets
 
 
@@ -800,4 +933,62 @@ def views_from_dataset(
         )
         view = StepTargetView(list(obj), list(dots), stripe, None, f["id"])
         out.append((view, {"frame": f, "truth": t}))
+    return out
+
+
+def light_plane_dataset(ds: Any, method: str = "steger") -> dict[str, Any]:
+    """Light plane of a dataset's ``light_plane`` frames, seed 1 Table 2, and (for
+    synthetic datasets) the errors against the truth.
+
+    Frames whose stripe runs along a row (:func:`in_plane_rows`) are the Table-2 check
+    views; the others give control points (Eq. 5) and the plane. Poses are solved from
+    the detected feature points (PnP with the dataset's intrinsics).
+
+    Returns
+    -------
+    dict: ``result`` (:class:`LightPlaneResult` or falsy failure), ``table2`` (see
+    :func:`table2`, plus ``std_mm`` per pair), ``truth`` (angle_mrad, offset_um,
+    bound ratios; absent without truth), ``dot_rms_px`` (detected vs truth pixels, when known),
+    ``views`` (ids).
+    """
+    pairs = views_from_dataset(ds, method)
+    cam = ds.camera_model()
+    views = [v for v, _ in pairs]
+    out: dict[str, Any] = {"views": [v.view_id for v in views]}
+    res = calibrate_light_plane(views, cam)
+    out["result"] = res
+    errs = []
+    for v, info in pairs:
+        tq = info["truth"].get("points_px") if info.get("truth") is not None else None
+        if tq is not None:
+            errs.append((np.asarray(v.rows_image_px, dtype=np.float64) - tq).reshape(-1))
+    sig_q = float(np.sqrt(np.nanmean(np.concatenate(errs) ** 2))) if errs else math.nan
+    out["dot_rms_px"] = sig_q
+    if not isinstance(res, LightPlaneResult):
+        return out
+    rows = in_plane_rows(views, cam)
+    t2 = table2(
+        cam, res.plane, [q for _, _, q in rows], [views[a].rows_object_mm[b] for a, b, _ in rows]
+    )
+    if rows:
+        # pixel noise of the dots: from the truth when known, else 0.1 px (seed 1's level)
+        s_px = sig_q if math.isfinite(sig_q) else 0.1
+        stds = [table2_std_mm(cam, res.fit, q, s_px) for _, _, q in rows]
+        for k, v in t2["distances"].items():
+            v["std_mm"] = float(
+                math.sqrt(np.mean([sd[k] ** 2 for sd in stds])) / math.sqrt(len(stds))
+            )
+    t2["check_views"] = [views[a].view_id for a, _, _ in rows]
+    out["table2"] = t2
+    if pairs and "plane_cam" in (pairs[0][1].get("truth") or {}):
+        true = Plane.from_list(pairs[0][1]["truth"]["plane_cam"])
+        a = plane_angle_rad(res.plane, true)
+        o = plane_offset_error_mm(res.plane, true)
+        out["truth"] = {
+            "plane_cam": true.canonical().as_list(),
+            "angle_error_mrad": 1e3 * a,
+            "offset_error_um": 1e3 * o,
+            "angle_bound_ratio": a / res.fit.angle_std_rad,
+            "offset_bound_ratio": abs(o) / res.fit.offset_std_mm,
+        }
     return out

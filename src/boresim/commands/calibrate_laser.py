@@ -1,14 +1,18 @@
-"""``boresim calibrate laser DATASET``: the depth–displacement relation of a mirror probe
-from stripe frames of the calibration cylinder (seed 1 §4.3), with a stripe-accuracy report.
+"""``boresim calibrate laser DATASET``: the light plane from step-target frames (seed 1
+§3.3, Eq. 5, Table 2) and the depth–displacement relation of a mirror probe from stripe
+frames of the calibration cylinder (seed 1 §4.3), with a stripe-accuracy report.
 
+``light_plane`` frames give the plane (:func:`boresim.calib.lightplane.light_plane_dataset`):
+printed with its uncertainty, Table 2, and for synthetic data the errors against the truth.
 Frames whose stripe lies on the smooth bore give the reference stripe ``v_ref(u)``; frames
 on the stepped grooves give the relation (:func:`boresim.calib.groove.calibrate_laser_dataset`).
-Writes ``laser_calibration.json`` and ``stripe_profile.png``.
+Writes ``laser_calibration.json`` (with a ``light_plane`` block) and ``stripe_profile.png``.
 """
 
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -33,9 +37,33 @@ def run(args: argparse.Namespace) -> int:
         ds = open_dataset(args.dataset)
     except DatasetError as err:
         raise UsageError(str(err)) from None
-    info = G._part_info(ds)
+    out = Path(args.out) if args.out else Path(args.dataset) / "laser"
+    has_lp = any(True for _ in ds.of_kind("light_plane"))
+    lp_payload = _light_plane(ds, args.method) if has_lp else None
+    info: dict[str, Any] = (
+        G._part_info(ds) if any(True for _ in ds.of_kind("stripe")) else {"kind": None}
+    )
     if info["kind"] != "calibration_cylinder":
-        raise UsageError("calibrate laser needs a calibration-cylinder dataset")
+        if lp_payload is None:
+            raise UsageError(
+                "calibrate laser needs light_plane frames or a calibration-cylinder dataset"
+            )
+        out.mkdir(parents=True, exist_ok=True)
+        write_json_atomic(
+            out / "laser_calibration.json",
+            {
+                "command": " ".join(sys.argv),
+                "dataset": str(args.dataset),
+                "method": args.method,
+                "light_plane": lp_payload,
+            },
+        )
+        from boresim.commands import console
+
+        console().print(f"wrote {out / 'laser_calibration.json'}")
+        if not lp_payload.get("ok"):
+            raise StageFailure(lp_payload["reason"])
+        return 0
     frames = G.stripe_frames_profiles(ds, args.method)
     if not frames:
         raise UsageError(f"{args.dataset}: no stripe frames")
@@ -43,7 +71,6 @@ def run(args: argparse.Namespace) -> int:
     if not isinstance(cal, G.LaserCalibration):
         raise StageFailure(cal.reason)
     rel, v_ref = cal.relation, cal.v_ref_px
-    out = Path(args.out) if args.out else Path(args.dataset) / "laser"
     out.mkdir(parents=True, exist_ok=True)
     payload = {
         "command": " ".join(sys.argv),
@@ -51,6 +78,8 @@ def run(args: argparse.Namespace) -> int:
         "method": args.method,
         **cal.to_dict(),
     }
+    if lp_payload is not None:
+        payload["light_plane"] = lp_payload
     write_json_atomic(out / "laser_calibration.json", payload)
 
     from rich.table import Table
@@ -111,3 +140,75 @@ def run(args: argparse.Namespace) -> int:
     plt.close(fig)
     con.print(f"wrote {out / 'laser_calibration.json'} and {out / 'stripe_profile.png'}")
     return 0
+
+
+def _light_plane(ds: object, method: str) -> dict[str, object]:
+    """Calibrate the light plane of the ``light_plane`` frames, print it and Table 2, and
+    return the JSON block (``ok`` False with ``reason`` on failure)."""
+    from rich.table import Table
+
+    from boresim.calib import lightplane as LP
+    from boresim.commands import console
+
+    con = console()
+    r = LP.light_plane_dataset(ds, method)
+    res = r["result"]
+    if not isinstance(res, LP.LightPlaneResult):
+        con.print(f"[red]light plane failed:[/red] {res.reason}")
+        return {"ok": False, "reason": res.reason, "views": r["views"]}
+    payload: dict[str, object] = {**res.to_dict(), "views": r["views"], "table2": r["table2"]}
+    t = Table(title=f"light plane (seed 1 Eq. 5), {len(res.fit.points)} control points")
+    t.add_column("item")
+    t.add_column("value")
+    n = res.plane.n
+    t.add_row(
+        "plane n·X = d (camera frame)",
+        f"n = ({n[0]:+.5f}, {n[1]:+.5f}, {n[2]:+.5f}), d = {res.plane.d:.4f} mm",
+    )
+    t.add_row(
+        "σ(angle) / σ(d) (σ̂²(JᵀJ)⁻¹)",
+        f"{1e3 * res.fit.angle_std_rad:.3f} mrad / {1e3 * res.fit.offset_std_mm:.1f} µm",
+    )
+    t.add_row("control-point residual σ̂", f"{1e3 * res.fit.sigma_mm:.1f} µm")
+    if "truth" in r:
+        tr = r["truth"]
+        payload["truth"] = tr
+        t.add_row(
+            "angle error (truth)",
+            f"{tr['angle_error_mrad']:.3f} mrad ({tr['angle_bound_ratio']:.2f} × bound)",
+        )
+        t.add_row(
+            "offset error (truth)",
+            f"{tr['offset_error_um']:+.1f} µm ({tr['offset_bound_ratio']:.2f} × bound)",
+        )
+        t.add_row("dot centres vs truth (RMS per axis)", f"{r['dot_rms_px']:.3f} px")
+    for note in res.notes:
+        t.add_row("note", note)
+    con.print(t)
+    dist = r["table2"]["distances"]
+    if dist:
+        t2 = Table(title=f"seed 1 Table 2 (views {', '.join(r['table2']['check_views'])})")
+        for c in (
+            "pair",
+            "standard mm",
+            "measured mm",
+            "error µm",
+            "σ pred µm",
+            "paper mm",
+            "paper error µm",
+        ):
+            t2.add_column(c)
+        for k, v in dist.items():
+            t2.add_row(
+                k,
+                f"{v['standard_mm']:.3f}",
+                f"{v['measured_mm']:.4f}",
+                f"{1e3 * v['error_mm']:+.1f}",
+                f"{1e3 * v.get('std_mm', float('nan')):.1f}",
+                f"{v['paper_mm']:.3f}",
+                f"{1e3 * v['paper_error_mm']:+.0f}",
+            )
+        con.print(t2)
+    else:
+        con.print("Table 2: no view has the stripe along a row (pose a row in the plane)")
+    return payload
