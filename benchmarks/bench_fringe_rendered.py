@@ -118,7 +118,7 @@ def render_stacks(
                 )
                 imgs.append(img.astype(np.float64))
             spec_f = F.PatternSpec(
-                ps.kind,  # type: ignore[arg-type]
+                ps.kind,
                 "x" if axis == "x" else "y",
                 T_PERIOD,
                 n_steps=ps.n_steps,
@@ -226,8 +226,20 @@ def defocus(args: argparse.Namespace, variant: str) -> None:
     )
     print(f"   {'aperture mm':<12}{'focus mm':>9}{'blur σ px':>10}{'trapezoid':>10}{'sin 4':>10}")
     rng = np.random.default_rng(args.seed + 1)
-    for ap, fd in ((0.0, 0.0), (1.0, 300.0), (2.0, 300.0)):
-        kw = {"aperture_radius_mm": ap, "focus_distance_mm": fd} if ap > 0 else {}
+    base = scaled_scene(args.scale, args.power_mw, 4 * args.spp)
+    # the radiometric pupil of a pinhole render is f/8 (docs/rendering.md): keep the photon
+    # count of a white pattern by scaling the exposure with the pupil area
+    c0 = base.camera.model()
+    f_mm = float(np.sqrt(c0.fx * c0.fy)) * base.camera.sensor.pixel_pitch_um * 1e-3
+    r_f8 = f_mm / (2.0 * base.camera.f_number)
+    for ap, fd in ((0.0, 0.0), (2.0, 300.0), (4.0, 300.0)):
+        kw: dict[str, Any] = {}
+        if ap > 0:
+            kw = {
+                "aperture_radius_mm": ap,
+                "focus_distance_mm": fd,
+                "exposure_s": base.camera.exposure_s * (r_f8 / ap) ** 2,
+            }
         scene = scaled_scene(args.scale, args.power_mw, 4 * args.spp, **kw)
         cam = scene.camera.model()
         stacks, truth = render_stacks(

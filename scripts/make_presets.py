@@ -23,6 +23,7 @@ from boresim.scene import (
     Pit,
     Pose,
     Probe,
+    ProbePose,
     ProbeScan,
     Projector,
     RenderSettings,
@@ -30,6 +31,7 @@ from boresim.scene import (
     Scene,
     Scratch,
     Sensor,
+    SteppedGroove,
     Trajectory,
     WearProfile,
     save_scene,
@@ -86,6 +88,36 @@ def board_poses(
     return out
 
 
+def cylinder_stations(part: CalibrationCylinder, probe: Probe) -> list[ProbePose]:
+    """Probe stations that put the stripe where seed 1's relative method needs it.
+
+    The sheet meets the nominal bore (radius R) at z_s = z_probe + laser_mirror.z − R (45°
+    exit, seed 1 Fig. 1) and, in a groove of depth d, the floor at z_s − d: a ring groove
+    [g0, g0 + w] shows its floor for z_s in [g0 + d, g0 + w] (the groove wall shadows the
+    rest), so each groove gets a station at the middle of that window. Stepped (axial)
+    sections get a station at their middle at rolls −8°, 0°, +8° (the steps cross the image
+    at three columns: the relation's column dependence); the smooth bore between sections
+    gives the reference stripe.
+    """
+    offset = probe.laser_mirror.z_mm - part.bore_radius_mm
+    poses: list[ProbePose] = []
+    prev_end = 0.0
+    for sec in part.sections:
+        gap = (prev_end + sec.start_mm) / 2
+        if sec.start_mm - prev_end > 8.0:  # smooth bore before the section: reference
+            poses.append(ProbePose(z_mm=round(gap - offset, 3)))
+        if isinstance(sec, SteppedGroove):
+            mid = sec.start_mm + sec.length_mm / 2
+            poses += [ProbePose(z_mm=round(mid - offset, 3), roll_deg=r) for r in (-8.0, 0.0, 8.0)]
+        else:
+            for k in range(sec.count):
+                g0 = sec.start_mm + k * sec.pitch_mm
+                z_s = g0 + (sec.depth_mm + sec.width_mm) / 2
+                poses.append(ProbePose(z_mm=round(z_s - offset, 3)))
+        prev_end = sec.start_mm + sec.length_mm
+    return [p for p in poses if 0.0 <= p.z_mm <= part.length_mm]
+
+
 def main() -> None:
     rng = np.random.default_rng(20181008)
     cam = Camera()  # JAI CM-140, seed 1 Table 1 reference column
@@ -118,7 +150,7 @@ def main() -> None:
             # full well (10 ms at f/8 would be ≈ 1.6e7 photons, 350x full well)
             camera=cam.model_copy(update={"f_number": 11.0, "exposure_s": 35e-6}),
             laser=Laser(power_mw=250.0),
-            trajectory=Trajectory(probe_scan=ProbeScan(z_start_mm=0.0, z_step_mm=13.0, count=20)),
+            trajectory=Trajectory(probe_poses=cylinder_stations(CalibrationCylinder(), Probe())),
             # first pass; the stripe band gets a second pass (StripeSource.band_spp)
             render=RenderSettings(spp=STRIPE_SPP),
         ),
@@ -152,7 +184,9 @@ def main() -> None:
                 ),
                 laser_z_mm=50.0,
             ),
-            camera=cam,
+            # 50 mW at f/8, 10 ms put ≈ 5.7e6 e⁻ (358x full well) on the stripe peak; f/11
+            # and 30 µs bring it to ≈ 57 % of full well (measured on one full-size frame)
+            camera=cam.model_copy(update={"f_number": 11.0, "exposure_s": 30e-6}),
             laser=Laser(power_mw=50.0, thickness_mm=0.05),
             trajectory=Trajectory(
                 probe_scan=ProbeScan(

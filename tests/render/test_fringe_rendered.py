@@ -72,13 +72,13 @@ def render_x(
     for j, ps in enumerate(scene.projector.patterns):
         n = use if ps.kind == "gray" else 3
         frs = [f for f in pattern_frames(ps) if f["axis"] == "x"][:n]
-        imgs = []
+        imgs: list[np.ndarray] = []
         for fr in frs:
             params = {"pose_index": 0, "set_index": j, "frame": fr, "render_seed": 11 + len(imgs)}
             out = src.render(scene, FrameSpec(f"t-{j}-{fr['index']}", "fringe", params), variant)
             img = apply_sensor_noise(out.photons, scene.camera.sensor, scene.camera.exposure_s, rng)
             imgs.append(img.astype(np.float64))
-        spec = F.PatternSpec(ps.kind, "x", PERIOD, n_bits=10)  # type: ignore[arg-type]
+        spec = F.PatternSpec(ps.kind, "x", PERIOD, n_bits=10)
         stacks.append(F.FrameStack(spec, np.stack(imgs)))
     return stacks, src.truth(scene, POSE.matrix())
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import functools
 import logging
+import shutil
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -97,13 +98,24 @@ def _small(scene: Scene, scale: int) -> Scene:
     return scene_from_dict(apply_overrides(scene_to_dict(scene), ov))
 
 
-def _render(ctx: DemoContext, scene: Scene, name: str) -> Path:
+def _render(ctx: DemoContext, scene: Scene, name: str, geometry: Any = None) -> Path:
+    from boresim.dataset import DatasetError
     from boresim.render.pipeline import render_dataset
 
     out = ctx.out / name
-    report = render_dataset(scene, out)
+    try:
+        report = render_dataset(scene, out, geometry=geometry)
+    except DatasetError:
+        # The demo owns its folder: a dataset there of an older scene is replaced.
+        log.warning("%s holds a dataset of another scene: replacing it", out)
+        shutil.rmtree(out)
+        report = render_dataset(scene, out, geometry=geometry)
     log.info(
-        "%s: %d rendered, %d reused (%s)", name, len(report.rendered), len(report.skipped), report.variant
+        "%s: %d rendered, %d reused (%s)",
+        name,
+        len(report.rendered),
+        len(report.skipped),
+        report.variant,
     )
     ctx.results.setdefault("variant", report.variant)
     return out
@@ -173,7 +185,89 @@ def step_camera(ctx: DemoContext) -> Section:
     return Section("Camera calibration on rendered images (seed 1 Table 1)", header, rows, notes)
 
 
-STEPS: list[Callable[[DemoContext], Section]] = [step_build, step_camera]
+def step_laser(ctx: DemoContext) -> Section:
+    """Seed 1 §4.3: stripe images of the calibration cylinder through the mirror probe; the
+    depth-displacement relation from the stepped grooves (1 mm steps), then the groove
+    arrays measured with it and by triangulation, scored against the CAD feature table."""
+    import numpy as np
+
+    from boresim.calib import groove as G
+    from boresim.dataset import open_dataset
+
+    scene = _scene(ctx, "seed1_cylinder")
+    if ctx.fast:
+        scene = _small(scene, 2)
+    out = _render(ctx, scene, "stripes", geometry=ctx.results.get("geometry"))
+    ds = open_dataset(out)
+    frames = G.stripe_frames_profiles(ds, "steger")
+    info = G._part_info(ds)
+    cal, _, _ = G.calibrate_laser_dataset(frames, info["part"])
+    if not isinstance(cal, G.LaserCalibration):
+        return Section("Laser stripes (seed 1 §4.3)", ["result"], [[f"failed: {cal.reason}"]])
+    calibrated = set(cal.calibration_frames)
+    scores = G.score_plateaus(frames, cal, G.part_features(ds), ds.camera.get("noise_model", {}))
+    by_feature: dict[str, list[G.DepthScore]] = {}
+    for sc in scores:
+        if sc.frame in calibrated or not sc.feature.startswith(("s3.groove", "s4.groove")):
+            continue
+        by_feature.setdefault(sc.feature, []).append(sc)
+    rows = []
+    errs_rel, errs_tri, within = [], [], 0
+    for feat, group in sorted(by_feature.items()):
+        best = max(group, key=lambda g: g.plateau.n)  # the plateau seen over most columns
+        errs_rel.append(best.err_relative_mm)
+        errs_tri.append(best.err_triangulated_mm)
+        ok = abs(best.err_relative_mm) <= best.tol_mm and abs(best.err_triangulated_mm) <= (
+            best.tol_mm
+        )
+        within += ok
+        rows.append(
+            [
+                feat,
+                f"{best.truth_mm:.3f}",
+                f"{best.plateau.relative_mm:.4f}",
+                f"{1000 * best.err_relative_mm:+.1f}",
+                f"{best.plateau.triangulated_mm:.4f}",
+                f"{1000 * best.err_triangulated_mm:+.1f}",
+                f"{1000 * best.tol_mm:.1f}",
+                str(best.plateau.n),
+                "yes" if ok else "NO",
+            ]
+        )
+    rel = cal.relation
+    levels = ", ".join(f"{d:g}" for d in sorted({round(float(x), 6) for x in rel.depths_mm}))
+    notes = [
+        f"{len(frames)} stripe frames; relation from {len(calibrated)} frames on the stepped "
+        f"grooves (levels {levels} mm), fit residual "
+        f"{1000 * rel.residual_mm:.2f} µm",
+        f"{within} of {len(rows)} grooves within tolerance (4·σ_h + model floor, σ_h from "
+        "each plateau's own stripe noise, DESIGN.md §8)",
+    ]
+    if errs_rel:
+        notes.append(
+            f"RMS error: relative {1000 * float(np.sqrt(np.mean(np.square(errs_rel)))):.2f} µm, "
+            f"triangulated {1000 * float(np.sqrt(np.mean(np.square(errs_tri)))):.2f} µm"
+        )
+    ctx.results["laser_scores"] = scores
+    return Section(
+        "Groove depths of the groove arrays (seed 1 §3.1 sections 3-4), rendered stripes",
+        [
+            "groove",
+            "truth mm",
+            "relative mm",
+            "err µm",
+            "triangulated mm",
+            "err µm",
+            "tol µm",
+            "columns",
+            "within",
+        ],
+        rows,
+        notes,
+    )
+
+
+STEPS: list[Callable[[DemoContext], Section]] = [step_build, step_camera, step_laser]
 
 
 def run_demo(

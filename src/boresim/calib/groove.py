@@ -351,37 +351,58 @@ def calibrate_depth_relation(
             plats.append((fi, s))
     if not plats:
         return GrooveFailure("no stripe plateau in the calibration frames")
-    vals = np.array([s.value for _, s in plats])
-    clusters = _cluster(vals, np.array([float(s.n) for _, s in plats]), jump_px)
-    centres = np.array([c[0] for c in clusters])
-    i0 = int(np.argmin(np.abs(centres)))
-    if abs(centres[i0]) > 2 * jump_px:
-        return GrooveFailure(
-            f"no plateau at the reference (nearest {centres[i0]:.2f} px): is the reference "
-            "stripe from the same probe and the smooth bore?"
+    # Levels are found per frame, where the plateaus of one staircase are well apart; pooled
+    # over frames the same step seen at other columns (probe rolls) differs by the relation's
+    # column dependence and a pooled clustering splits it (measured: levels misnumbered, a
+    # 93 µm fit residual). The step spacing in px (median over frames) then numbers every
+    # plateau as round(Δ / spacing): the column dependence is ~1.5 % of a level.
+    spacings, signs, ref_ok = [], [], False
+    for fi in range(len(displacement_profiles)):
+        mine = [s for f, s in plats if f == fi]
+        if not mine:
+            continue
+        cl = _cluster(
+            np.array([s.value for s in mine]), np.array([float(s.n) for s in mine]), jump_px
         )
-    n_left, n_right = i0, len(clusters) - i0 - 1
-    if n_left and n_right:
+        centres_f = np.sort(np.array([c[0] for c in cl]))
+        i0 = int(np.argmin(np.abs(centres_f)))
+        if abs(centres_f[i0]) <= 2 * jump_px:
+            ref_ok = True
+        if len(centres_f) >= 2:
+            d = np.diff(centres_f)
+            spacings.extend(d.tolist())
+            signs.append(np.sign(centres_f[-1] + centres_f[0] - 2 * centres_f[i0]))
+    if not ref_ok:
         return GrooveFailure(
-            f"plateaus on both sides of the reference ({n_left} below, {n_right} above): "
-            "cannot order the steps by depth",
-            {"clusters_px": centres.tolist()},
+            "no plateau at the reference in any calibration frame: is the reference stripe "
+            "from the same probe and the smooth bore?"
         )
-    sign = 1 if n_right else -1
+    if not spacings:
+        return GrooveFailure("no frame shows two step levels")
+    spacing = float(np.median(spacings))
+    if not spacing > 2 * jump_px:
+        return GrooveFailure(f"step levels {spacing:.2f} px apart: too close to separate")
+    sign = 1.0 if np.sum(signs) >= 0 else -1.0
     notes = []
-    if max(n_left, n_right) > n_steps:
-        notes.append(
-            f"{max(n_left, n_right)} deep plateau levels for {n_steps} steps: deepest ignored"
-        )
     xs, us, ds = [], [], []
+    levels_seen: set[int] = set()
     for fi, s in plats:
-        level = sign * (int(np.argmin(np.abs(centres - s.value))) - i0)
+        level = round(sign * s.value / spacing)
+        if level < 0:
+            return GrooveFailure(
+                f"plateaus on both sides of the reference (one at {s.value:.2f} px): cannot "
+                "order the steps by depth"
+            )
         if level > n_steps:
             continue
+        levels_seen.add(level)
         prof = np.asarray(displacement_profiles[fi], dtype=np.float64)
         xs.append(prof[s.start : s.stop])
         us.append(np.arange(s.start, s.stop, dtype=np.float64))
         ds.append(np.full(s.n, level * step_depth_mm))
+    if len(levels_seen) < 2:
+        return GrooveFailure(f"only levels {sorted(levels_seen)} seen: need two or more")
+    n_left, n_right = 0, max(levels_seen)
     n_levels = min(max(n_left, n_right), n_steps)
     W = len(np.asarray(displacement_profiles[0]))
     rel = fit_depth_relation(
