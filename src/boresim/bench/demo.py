@@ -267,7 +267,70 @@ def step_laser(ctx: DemoContext) -> Section:
     )
 
 
-STEPS: list[Callable[[DemoContext], Section]] = [step_build, step_camera, step_laser]
+def step_light_plane(ctx: DemoContext) -> Section:
+    """Seed 1 §3.3 and Table 2: the 3D step target through the probe, control points by
+    cross-ratio invariance (Eq. 5), the least-squares light plane, and the 4/8/12 mm
+    distances between feature points measured through the calibrated model."""
+    from boresim.calib import lightplane as LP
+    from boresim.dataset import open_dataset
+
+    scene = _scene(ctx, "seed1_lightplane")
+    if ctx.fast:
+        scene = _small(scene, 2)
+    ds = open_dataset(_render(ctx, scene, "light_plane"))
+    r = LP.light_plane_dataset(ds)
+    res = r["result"]
+    title = "Light plane and seed 1 Table 2 (rendered step target)"
+    if not isinstance(res, LP.LightPlaneResult):
+        return Section(title, ["result"], [[f"failed: {res.reason}"]])
+    rows = []
+    for pair, d in r["table2"]["distances"].items():
+        rows.append(
+            [
+                pair,
+                f"{d['standard_mm']:.3f}",
+                f"{d['measured_mm']:.4f}",
+                f"{1000 * d['error_mm']:+.1f}",
+                f"{1000 * d.get('std_mm', float('nan')):.1f}",
+                f"{d['paper_mm']:.3f}",
+                f"{1000 * d['paper_error_mm']:+.0f}",
+            ]
+        )
+    notes = [
+        f"{len(r['views'])} target poses, {len(res.fit.points)} control points; plane "
+        f"σ(angle) {1e3 * res.fit.angle_std_rad:.3f} mrad, σ(d) {1e3 * res.fit.offset_std_mm:.1f}"
+        " µm from σ̂²(JᵀJ)⁻¹",
+    ]
+    tr = r.get("truth")
+    if tr:
+        notes.append(
+            f"against the true sheet: angle {tr['angle_error_mrad']:.3f} mrad "
+            f"({tr['angle_bound_ratio']:.2f} × bound), offset {tr['offset_error_um']:+.1f} µm "
+            f"({tr['offset_bound_ratio']:.2f} × bound); feature points detected to "
+            f"{r['dot_rms_px']:.3f} px RMS"
+        )
+    return Section(
+        title,
+        [
+            "pair",
+            "standard mm",
+            "measured mm",
+            "error µm",
+            "predicted σ µm",
+            "seed 1 mm",
+            "seed 1 error µm",
+        ],
+        rows,
+        notes,
+    )
+
+
+STEPS: list[Callable[[DemoContext], Section]] = [
+    step_build,
+    step_camera,
+    step_light_plane,
+    step_laser,
+]
 
 
 def run_demo(
