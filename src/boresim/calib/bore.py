@@ -63,6 +63,11 @@ SEGMENT_EDGE_COLUMNS = 3
 MIN_SEGMENT_COLUMNS = 4
 #: A gap in θ larger than this many median column spacings splits a segment (missing stripe).
 GAP_COLUMNS = 3.0
+#: Level labels are smoothed by a running majority over this many columns (a column
+#: straddling a wall can read the other level).
+LABEL_SMOOTH_COLUMNS = 5
+#: Half width (columns) of the window of the area edge estimate.
+EDGE_WINDOW_COLUMNS = 4
 #: Twist-rate search range (rad/mm) and grid size of the resultant search.
 TWIST_SEARCH_RAD_PER_MM = 0.05
 TWIST_SEARCH_STEPS = 4001
@@ -296,6 +301,17 @@ def _two_means(r: Array) -> tuple[float, float, NDArray[np.bool_]]:
     return float(lo), float(hi), lab
 
 
+def _majority(lab: NDArray[np.bool_], width: int) -> NDArray[np.bool_]:
+    """Running majority of booleans over ``width`` (odd) neighbours; ends keep their labels."""
+    if len(lab) < width:
+        return lab
+    c = np.convolve(lab.astype(float), np.ones(width), mode="same")
+    out = c > 0.5 * width
+    h = width // 2
+    out[:h], out[-h:] = lab[:h], lab[-h:]
+    return np.asarray(out)
+
+
 def frame_profile(entry: dict[str, Any], noise: dict[str, Any]) -> FrameProfile | None:
     """Unwrap and segment one frame's stripe (see the module docstring, step 2).
 
@@ -322,6 +338,7 @@ def frame_profile(entry: dict[str, Any], noise: dict[str, Any]) -> FrameProfile 
     if not (lab.any() and (~lab).any()) or hi - lo < thr:
         lab = np.zeros(len(r), dtype=bool)
         lo, hi = float(np.median(r)), math.nan
+    lab = _majority(lab, LABEL_SMOOTH_COLUMNS)
     # segments: runs of one level, split at gaps
     gap = np.diff(th) > GAP_COLUMNS * dth
     change = (lab[1:] != lab[:-1]) | gap
@@ -329,21 +346,22 @@ def frame_profile(entry: dict[str, Any], noise: dict[str, Any]) -> FrameProfile 
     stops = np.r_[starts[1:], len(r)]
     edges: list[tuple[float, float, str]] = []
     segments: list[tuple[int, int, bool, bool]] = []
-    mid = 0.5 * (lo + hi)
     for k, (a, b) in enumerate(zip(starts, stops, strict=True)):
         left_edge = a > 0 and not gap[a - 1]
         right_edge = b < len(r) and not gap[b - 1]
         segments.append((int(a), int(b), bool(lab[a]), bool(left_edge and right_edge)))
         if k > 0 and left_edge:
-            i, j = a - 1, a
-            t = (mid - r[i]) / (r[j] - r[i]) if r[j] != r[i] else 0.5
-            t = min(max(t, 0.0), 1.0)
+            # area estimate over the transition window: each column's floor fraction
+            # (r − lo)/(hi − lo) covers that share of its cell; robust to mixed columns
+            w = EDGE_WINDOW_COLUMNS
+            i0 = max(int(starts[k - 1]), a - w)
+            i1 = min(int(b), a + w)
+            f = np.clip((r[i0:i1] - lo) / (hi - lo), 0.0, 1.0)
+            if not lab[a]:
+                f = 1.0 - f
+            t_end = float(th[i1 - 1]) + 0.5 * dth
             edges.append(
-                (
-                    float(th[i] + t * (th[j] - th[i])),
-                    float(z[i] + t * (z[j] - z[i])),
-                    "lg" if lab[j] else "gl",
-                )
+                (t_end - dth * float(f.sum()), float(np.mean(z[i0:i1])), "lg" if lab[a] else "gl")
             )
     return FrameProfile(
         frame_id=str(fr["id"]),
@@ -382,24 +400,28 @@ def _complete_grooves(profiles: Sequence[FrameProfile]) -> list[tuple[float, flo
 
 
 def _edge_near(pr: FrameProfile, index: int, kind: str) -> tuple[float, float] | None:
-    """The edge of ``kind`` between points index−1 and index."""
+    """The edge of ``kind`` at the transition before point ``index``."""
     if index <= 0 or index >= len(pr.theta_rad):
         return None
-    lo, hi = pr.theta_rad[index - 1], pr.theta_rad[index]
+    t0 = 0.5 * (pr.theta_rad[index - 1] + pr.theta_rad[index])
+    best = None
     for t, z, k in pr.edges:
-        if k == kind and lo - 1e-12 <= t <= hi + 1e-12:
-            return t, z
-    return None
+        if k == kind and abs(t - t0) <= (EDGE_WINDOW_COLUMNS + 1) * pr.col_mm / pr.r_mm[index]:
+            if best is None or abs(t - t0) < abs(best[0] - t0):
+                best = (t, z)
+    return best
 
 
 def fit_helix(
-    centres: Sequence[tuple[float, float, float]], n_grooves: int
+    centres: Sequence[tuple[float, float, float]], n_grooves: int, k_max: float = math.inf
 ) -> Helix | G.GrooveFailure:
     """Twist rate k and phase θ_0 from groove centres (θ_c, z_c, ·) (rad, mm).
 
     θ_c − k·z_c ≡ θ_0 (mod 2π/n): maximise the resultant |Σ exp(i·n(θ_c − k·z_c))| over k on
-    a grid (the z span removes the ambiguity k + 2π/(n·Δz)... only if centres come from
-    several z), then least squares on the unwrapped residuals, with outliers dropped.
+    the grid |k| ≤ ``k_max``, then least squares on the unwrapped residuals, with outliers
+    dropped. Stations every Δz alias k with k ± 2π/(n·Δz) (the centres agree at every
+    station; only the ≈ 1 mm z spread of a stripe tells them apart, too weakly), so
+    :func:`measure_rifled_bore` passes the Nyquist bound ``k_max = π/(n·Δz)``.
     """
     if len(centres) < 3:
         return G.GrooveFailure("fewer than 3 complete grooves: no twist fit")
@@ -408,7 +430,8 @@ def fit_helix(
     if np.ptp(z) < 1.0:
         return G.GrooveFailure("groove centres span < 1 mm along the axis: no twist fit")
     n = n_grooves
-    ks = np.linspace(-TWIST_SEARCH_RAD_PER_MM, TWIST_SEARCH_RAD_PER_MM, TWIST_SEARCH_STEPS)
+    km = min(TWIST_SEARCH_RAD_PER_MM, k_max)
+    ks = np.linspace(-km, km, TWIST_SEARCH_STEPS)
     res = np.abs(np.exp(1j * n * (th[None, :] - ks[:, None] * z[None, :])).sum(1))
     k = float(ks[int(np.argmax(res))])
     keep = np.ones(len(th), dtype=bool)
@@ -692,7 +715,10 @@ def measure_rifled_bore(
         pts.append(np.stack([p.r_mm * np.cos(p.theta_rad), p.r_mm * np.sin(p.theta_rad), p.z_mm], 1))
     cloud = np.concatenate(pts)
     centres = _complete_grooves(profiles)
-    helix = fit_helix(centres, n)
+    zs = np.unique(np.round([p.station_z_mm for p in profiles], 3))
+    dz = float(np.min(np.diff(zs))) if len(zs) > 1 else math.inf
+    k_max = math.pi / (n * dz)
+    helix = fit_helix(centres, n, k_max)
     rate = helix.rate_rad_per_mm if isinstance(helix, Helix) else 0.0
     widths = measure_widths(profiles, rate, R)
     truth: dict[str, Any] = {"R": R}
@@ -721,7 +747,8 @@ def measure_rifled_bore(
         len(centres),
         len(cands),
     )
-    return BoreMeasurement(profiles, helix, widths, stations, cands, defects, truth, cloud)
+    info = {"twist_search_rad_per_mm": min(TWIST_SEARCH_RAD_PER_MM, k_max)}
+    return BoreMeasurement(profiles, helix, widths, stations, cands, defects, truth, cloud, info)
 
 
 def _truth_radius(features: dict[str, Any] | None) -> Any:
