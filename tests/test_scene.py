@@ -185,7 +185,11 @@ BAD = [
     ("distortion of 4 terms", ["camera.dist=[0, 0, 0, 0]"], "camera.dist"),
     ("projector distortion", ["projector.dist=[0]"], "projector.dist"),
     ("mirror order", ["probe.laser_mirror.z_mm=10"], "probe.laser_mirror.z_mm"),
-    ("probe outside the part", ["trajectory.probe_scan.z_step_mm=100"], "trajectory.probe_scan"),
+    (
+        "probe outside the part",
+        ["trajectory.probe_poses.3.z_mm=500"],
+        "trajectory.probe_poses.3.z_mm",
+    ),
     ("laser grating without spacing", ["laser.n_sheets=3"], "laser.sheet_spacing_mm"),
     ("schema version", ["schema_version=7"], "schema_version"),
     ("unknown part kind", ["part.kind='sphere'"], "part"),
@@ -281,3 +285,9 @@ def test_help_does_not_import_heavy_packages() -> None:
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=60)
     assert r.returncode == 0, r.stderr
     assert r.stdout.strip() == ""
+
+
+def test_probe_scan_outside_the_part_names_the_scan() -> None:
+    with pytest.raises(SceneError) as info:
+        load_scene(SCENES / "rifled_bore_scan.toml", ["trajectory.probe_scan.z_step_mm=100"])
+    assert [p for p, _, _ in info.value.problems] == ["trajectory.probe_scan"]

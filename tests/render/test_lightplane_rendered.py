@@ -55,9 +55,10 @@ def small_lightplane_scene(scale: float = 0.5, exposure_s: float = 5e-3) -> Scen
     ty = -y1  # row 1 on the optical axis row (camera y = 0)
     tz = (plane.d - plane.n[1] * (y1 + ty)) / plane.n[2] - z1
     x_mid = 0.5 * (t.n_points - 1) * t.point_spacing_mm
-    d["trajectory"]["target_poses"].append(
-        {"rotation_deg": [0.0, 0.0, 0.0], "translation_mm": [-x_mid, ty, tz]}
-    )
+    table2_pose = {"rotation_deg": [0.0, 0.0, 0.0], "translation_mm": [-x_mid, ty, tz]}
+    poses = d["trajectory"]["target_poses"]
+    # The preset ends with this pose already; keep exactly one, last.
+    poses[:] = [p for p in poses if p["rotation_deg"] != [0.0, 0.0, 0.0]] + [table2_pose]
     return scene_from_dict(d)
 
 

@@ -78,6 +78,15 @@ DEFECT_SIGMAS = 8.0
 DEFECT_MIN_DEPTH_MM = 0.015
 #: Points within this many column spacings of a model edge are not tested for defects.
 DEFECT_EDGE_COLUMNS = 3.0
+#: A point further than this (mm) from the model is stray light (inter-reflections at the
+#: frame ends), not wall: it is no defect candidate.
+DEFECT_MAX_DEPTH_MM = 2.0
+#: Points this close (mm) to the part's end faces are not searched (the sheet runs off the
+#: bore there).
+DEFECT_END_MARGIN_MM = 1.0
+#: Points this close (columns) to either end of a frame's stripe are not searched: the
+#: stripe ends where the mirrors' field does, and stray light reads as wall there.
+DEFECT_STRIPE_END_COLUMNS = 6
 #: Fewest flagged points in a defect candidate.
 DEFECT_MIN_POINTS = 2
 #: Candidates closer than this on the surface (mm, arc and z) are one defect; a candidate
@@ -312,11 +321,53 @@ def _majority(lab: NDArray[np.bool_], width: int) -> NDArray[np.bool_]:
     return np.asarray(out)
 
 
-def frame_profile(entry: dict[str, Any], noise: dict[str, Any]) -> FrameProfile | None:
+def _edge(
+    r: Array,
+    th: Array,
+    z: Array,
+    cols: NDArray[np.int64],
+    lab: NDArray[np.bool_],
+    j: int,
+    mid: float,
+) -> tuple[float, float, str]:
+    """The land edge at the level change between points j−1 and j: (θ, z, kind).
+
+    Located in image columns u (sampled uniformly; θ is not: beside a wall the floor is
+    hidden by the land edge or the wall is seen unlit, since the virtual camera is off the
+    axis): where r crosses the mid level between adjacent columns, or half a column past
+    the last land column when columns are missing between them. θ and z of the edge are
+    the land's, extrapolated linearly in u from its last :data:`EDGE_WINDOW_COLUMNS` points
+    (the wall is helical; the stripe leaves the land where the land edge is at the land's z).
+    """
+    i = j - 1
+    kind = "lg" if lab[j] else "gl"
+    li = i if not lab[i] else j  # the land-side point
+    step = float(cols[j] - cols[i])
+    if abs(step) <= 1.0 + 1e-9 and r[j] != r[i]:
+        t = min(max((mid - r[i]) / (r[j] - r[i]), 0.0), 1.0)
+        u_e = float(cols[i]) + t * step
+    else:
+        u_e = float(cols[li]) + 0.5 * math.copysign(1.0, step) * (1 if li == i else -1)
+    w = EDGE_WINDOW_COLUMNS
+    side = np.arange(max(0, i - w + 1), i + 1) if li == i else np.arange(j, min(len(r), j + w))
+    side = side[~lab[side]]
+    if len(side) >= 2 and np.ptp(cols[side]) > 0:
+        pt = np.polyfit(cols[side].astype(float), th[side], 1)
+        pz = np.polyfit(cols[side].astype(float), z[side], 1)
+        return float(np.polyval(pt, u_e)), float(np.polyval(pz, u_e)), kind
+    return float(th[li]), float(z[li]), kind
+
+
+def frame_profile(
+    entry: dict[str, Any],
+    noise: dict[str, Any],
+    z_range: tuple[float, float] = (-math.inf, math.inf),
+) -> FrameProfile | None:
     """Unwrap and segment one frame's stripe (see the module docstring, step 2).
 
-    ``entry`` is one item of :func:`boresim.calib.groove.stripe_frames_profiles`. None when
-    the frame has fewer than :data:`MIN_SEGMENT_COLUMNS` stripe points.
+    ``entry`` is one item of :func:`boresim.calib.groove.stripe_frames_profiles`; points
+    outside ``z_range`` (the part, mm) less :data:`DEFECT_END_MARGIN_MM` are dropped. None
+    when fewer than :data:`MIN_SEGMENT_COLUMNS` stripe points remain.
     """
     v = entry["v"]
     cols = np.nonzero(np.isfinite(v))[0]
@@ -326,10 +377,15 @@ def frame_profile(entry: dict[str, Any], noise: dict[str, Any]) -> FrameProfile 
         return None
     p = G.triangulate_bore(entry["view"], np.stack([cols.astype(float), v[cols]], 1))
     r, th, z = G.cylindrical(p)
+    # the sheet runs off the part's end faces: keep the wall only
+    inside = (z >= z_range[0] + DEFECT_END_MARGIN_MM) & (z <= z_range[1] - DEFECT_END_MARGIN_MM)
+    if inside.sum() < MIN_SEGMENT_COLUMNS:
+        return None
+    r, th, z, cols = r[inside], th[inside], z[inside], cols[inside]
     c = math.atan2(float(np.mean(np.sin(th))), float(np.mean(np.cos(th))))
     th = c + np.angle(np.exp(1j * (th - c)))
     order = np.argsort(th)
-    r, th, z, cols = r[order], th[order], z[order], cols[order]
+    r, th, z, cols = r[order], th[order], z[order], np.asarray(cols[order], dtype=np.int64)
     sig = _sigma_r(entry, noise, cols)
     dth = float(np.median(np.diff(th))) if len(th) > 1 else math.nan
     R = float(np.median(r))
@@ -351,18 +407,7 @@ def frame_profile(entry: dict[str, Any], noise: dict[str, Any]) -> FrameProfile 
         right_edge = b < len(r) and not gap[b - 1]
         segments.append((int(a), int(b), bool(lab[a]), bool(left_edge and right_edge)))
         if k > 0 and left_edge:
-            # area estimate over the transition window: each column's floor fraction
-            # (r − lo)/(hi − lo) covers that share of its cell; robust to mixed columns
-            w = EDGE_WINDOW_COLUMNS
-            i0 = max(int(starts[k - 1]), a - w)
-            i1 = min(int(b), a + w)
-            f = np.clip((r[i0:i1] - lo) / (hi - lo), 0.0, 1.0)
-            if not lab[a]:
-                f = 1.0 - f
-            t_end = float(th[i1 - 1]) + 0.5 * dth
-            edges.append(
-                (t_end - dth * float(f.sum()), float(np.mean(z[i0:i1])), "lg" if lab[a] else "gl")
-            )
+            edges.append(_edge(r, th, z, cols, lab, a, 0.5 * (lo + hi)))
     return FrameProfile(
         frame_id=str(fr["id"]),
         station_z_mm=float(pose.get("z_mm", math.nan)),
@@ -395,7 +440,7 @@ def _complete_grooves(profiles: Sequence[FrameProfile]) -> list[tuple[float, flo
             e2 = _edge_near(pr, b, "gl")
             if e1 is None or e2 is None:
                 continue
-            out.append((0.5 * (e1[0] + e2[0]), float(np.mean(pr.z_mm[a:b])), e2[0] - e1[0]))
+            out.append((0.5 * (e1[0] + e2[0]), 0.5 * (e1[1] + e2[1]), e2[0] - e1[0]))
     return out
 
 
@@ -406,9 +451,9 @@ def _edge_near(pr: FrameProfile, index: int, kind: str) -> tuple[float, float] |
     t0 = 0.5 * (pr.theta_rad[index - 1] + pr.theta_rad[index])
     best = None
     for t, z, k in pr.edges:
-        if k == kind and abs(t - t0) <= (EDGE_WINDOW_COLUMNS + 1) * pr.col_mm / pr.r_mm[index]:
-            if best is None or abs(t - t0) < abs(best[0] - t0):
-                best = (t, z)
+        near = abs(t - t0) <= (EDGE_WINDOW_COLUMNS + 1) * pr.col_mm / pr.r_mm[index]
+        if k == kind and near and (best is None or abs(t - t0) < abs(best[0] - t0)):
+            best = (t, z)
     return best
 
 
@@ -467,7 +512,8 @@ def fit_helix(
 
 def measure_widths(profiles: Sequence[FrameProfile], rate: float, R_mm: float) -> Widths:
     """Arc widths (mm on R) of every complete groove and land, in ψ = θ − k·z."""
-    gw, lw = [], []
+    gw: list[float] = []
+    lw: list[float] = []
     cols, sig = [], []
     for pr in profiles:
         if not pr.two_level:
@@ -486,8 +532,8 @@ def measure_widths(profiles: Sequence[FrameProfile], rate: float, R_mm: float) -
             w = ((e2[0] - rate * e2[1]) - (e1[0] - rate * e1[1])) * R_mm
             (gw if is_g else lw).append(w)
     return Widths(
-        np.asarray(gw, float),
-        np.asarray(lw, float),
+        np.asarray(gw, dtype=np.float64),
+        np.asarray(lw, dtype=np.float64),
         float(np.median(cols)) if cols else math.nan,
         float(np.median(sig)) if sig else 0.0,
     )
@@ -575,8 +621,13 @@ def find_defects(
     n: int,
     groove_angle_rad: float,
     stations: Sequence[StationLevels],
+    z_range: tuple[float, float] = (-math.inf, math.inf),
 ) -> list[DefectCandidate]:
-    """Clusters of points deeper than the land/groove model (step 5 of the module doc)."""
+    """Clusters of points deeper than the land/groove model (step 5 of the module doc).
+
+    Points off the model by more than :data:`DEFECT_MAX_DEPTH_MM` (stray light, not wall)
+    and within :data:`DEFECT_END_MARGIN_MM` of the part's ends ``z_range`` (mm) are skipped.
+    """
     lev = {round(s.station_z_mm, 3): s for s in stations}
     cands: list[DefectCandidate] = []
     for pr in profiles:
@@ -591,7 +642,12 @@ def find_defects(
             DEFECT_MIN_DEPTH_MM,
         )
         R = float(np.median(pr.r_mm))
-        ok = dedge * R > DEFECT_EDGE_COLUMNS * pr.col_mm
+        ok = (dedge * R > DEFECT_EDGE_COLUMNS * pr.col_mm) & (np.abs(resid) < DEFECT_MAX_DEPTH_MM)
+        ok &= (pr.z_mm > z_range[0] + DEFECT_END_MARGIN_MM) & (
+            pr.z_mm < z_range[1] - DEFECT_END_MARGIN_MM
+        )
+        ok[:DEFECT_STRIPE_END_COLUMNS] = False
+        ok[len(ok) - DEFECT_STRIPE_END_COLUMNS :] = False
         flag = ok & (resid > thr)
         idx = np.nonzero(flag)[0]
         if len(idx) == 0:
@@ -625,23 +681,28 @@ def find_defects(
     return merged
 
 
-def _covered(d: dict[str, Any], profiles: Sequence[FrameProfile]) -> int:
-    """Stripe points inside a true defect's footprint (its local (along, across) frame)."""
+def footprint_distance_mm(d: dict[str, Any], z_mm: Array, theta_rad: Array) -> Array:
+    """Distance (mm, on the surface) of bore points (z, θ) outside a true defect's
+    footprint (0 inside): a disc for pits, a rectangle (``length_mm`` along ``angle_rad``
+    from +z towards +θ, ``width_mm`` across) for scratches and cracks."""
     ang = float(d.get("angle_rad", 0.0))
     L = float(d.get("length_mm") or d.get("diameter_mm") or 0.0)
     W = float(d.get("width_mm") or d.get("diameter_mm") or 0.0)
     R = float(d["surface_radius_mm"])
-    n = 0
-    for pr in profiles:
-        darc = np.angle(np.exp(1j * (pr.theta_rad - d["azimuth_rad"]))) * R
-        dz = pr.z_mm - d["z_mm"]
-        if d.get("kind") == "pit":
-            n += int(np.sum(np.hypot(darc, dz) <= 0.5 * L))
-        else:
-            a = dz * math.cos(ang) + darc * math.sin(ang)
-            b = -dz * math.sin(ang) + darc * math.cos(ang)
-            n += int(np.sum((np.abs(a) <= 0.5 * L) & (np.abs(b) <= 0.5 * W)))
-    return n
+    darc = np.angle(np.exp(1j * (np.asarray(theta_rad) - d["azimuth_rad"]))) * R
+    dz = np.asarray(z_mm) - d["z_mm"]
+    if d.get("kind") == "pit":
+        return np.asarray(np.maximum(np.hypot(darc, dz) - 0.5 * L, 0.0))
+    a = np.abs(dz * math.cos(ang) + darc * math.sin(ang)) - 0.5 * L
+    b = np.abs(-dz * math.sin(ang) + darc * math.cos(ang)) - 0.5 * W
+    return np.asarray(np.hypot(np.maximum(a, 0.0), np.maximum(b, 0.0)))
+
+
+def _covered(d: dict[str, Any], profiles: Sequence[FrameProfile]) -> int:
+    """Stripe points inside a true defect's footprint."""
+    return sum(
+        int(np.sum(footprint_distance_mm(d, pr.z_mm, pr.theta_rad) <= 0.0)) for pr in profiles
+    )
 
 
 def match_defects(
@@ -680,6 +741,9 @@ def match_defects(
                 measured_depth_mm=best.depth_mm,
                 dz_mm=best.dz_mm,
                 darc_mm=best.darc_mm,
+                outside_footprint_mm=float(
+                    footprint_distance_mm(d, np.array([best.z_mm]), np.array([best.theta_rad]))[0]
+                ),
                 n_points=best.n_points,
             )
         out.append(row)
@@ -707,12 +771,15 @@ def measure_rifled_bore(
     """
     n = int(design["n_grooves"])
     R = float(design["caliber_mm"]) / 2.0
-    profiles = [p for p in (frame_profile(f, noise) for f in frames) if p is not None]
+    L = float(design.get("length_mm", math.inf))
+    profiles = [p for p in (frame_profile(f, noise, (0.0, L)) for f in frames) if p is not None]
     if not profiles:
         return G.GrooveFailure("no stripe points in any frame")
     pts = []
     for p in profiles:
-        pts.append(np.stack([p.r_mm * np.cos(p.theta_rad), p.r_mm * np.sin(p.theta_rad), p.z_mm], 1))
+        pts.append(
+            np.stack([p.r_mm * np.cos(p.theta_rad), p.r_mm * np.sin(p.theta_rad), p.z_mm], 1)
+        )
     cloud = np.concatenate(pts)
     centres = _complete_grooves(profiles)
     zs = np.unique(np.round([p.station_z_mm for p in profiles], 3))
@@ -735,7 +802,7 @@ def measure_rifled_bore(
     defects: list[dict[str, Any]] = []
     if isinstance(helix, Helix) and len(widths.groove_mm):
         gang = _median(widths.groove_mm) / R
-        cands = find_defects(profiles, helix, n, gang, stations)
+        cands = find_defects(profiles, helix, n, gang, stations, (0.0, L))
         if features is not None:
             defects = match_defects(cands, features.get("defects", []), profiles)
     else:

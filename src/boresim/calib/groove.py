@@ -383,7 +383,7 @@ def calibrate_depth_relation(
     if not spacing > 2 * jump_px:
         return GrooveFailure(f"step levels {spacing:.2f} px apart: too close to separate")
     sign = 1.0 if np.sum(signs) >= 0 else -1.0
-    notes = []
+    notes: list[str] = []
     xs, us, ds = [], [], []
     levels_seen: set[int] = set()
     for fi, s in plats:
@@ -394,6 +394,9 @@ def calibrate_depth_relation(
                 "order the steps by depth"
             )
         if level > n_steps:
+            note = f"plateau levels deeper than {n_steps} steps ignored"
+            if note not in notes:
+                notes.append(note)
             continue
         levels_seen.add(level)
         prof = np.asarray(displacement_profiles[fi], dtype=np.float64)
