@@ -33,18 +33,17 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None, help="keep the datasets here")
     args = ap.parse_args()
 
-    from boresim.bench.demo import _small
     from boresim.calib import calibrate_camera, calibrate_with_holdout, evaluate
     from boresim.calib.io import load_observations
     from boresim.render.checkerboard import CheckerboardSource
     from boresim.render.pipeline import render_dataset
-    from boresim.scene import load_scene
+    from boresim.scene import load_scene, with_image_scale
 
     out = args.out or Path(tempfile.mkdtemp(prefix="bench-camera-"))
     for key, preset in (("seed1", "seed1_checkerboard"), ("seed2", "seed2_projector_camera")):
         scene = load_scene(REPO / "scenes" / f"{preset}.toml")
         if args.scale > 1:
-            scene = _small(scene, args.scale)
+            scene = with_image_scale(scene, 1.0 / args.scale)
         t0 = time.perf_counter()
         report = render_dataset(scene, out / key, sources=[CheckerboardSource()])
         t_render = time.perf_counter() - t0

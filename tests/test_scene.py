@@ -291,3 +291,19 @@ def test_probe_scan_outside_the_part_names_the_scan() -> None:
     with pytest.raises(SceneError) as info:
         load_scene(SCENES / "rifled_bore_scan.toml", ["trajectory.probe_scan.z_step_mm=100"])
     assert [p for p, _, _ in info.value.problems] == ["trajectory.probe_scan"]
+
+
+def test_with_image_scale_keeps_rays_on_scaled_pixels() -> None:
+    import numpy as np
+
+    from boresim.scene import with_image_scale
+
+    scene = load_scene(SCENES / "seed2_projector_camera.toml")
+    small = with_image_scale(scene, 0.25)
+    assert small.camera.image_size == (324, 242)
+    p = np.array([[10.0, -20.0, 400.0], [-60.0, 45.0, 380.0]])
+    q_full = scene.camera.model().project(p)
+    q_small = small.camera.model().project(p)
+    np.testing.assert_allclose(q_small, (q_full + 0.5) * 0.25 - 0.5, atol=1e-9)
+    with pytest.raises(SceneError, match="positive"):
+        with_image_scale(scene, 0.0)

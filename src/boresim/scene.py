@@ -945,3 +945,25 @@ def scene_hash(scene: Scene, fields: Sequence[str] | None = None) -> str:
         d = {k: d.get(k) for k in fields}
     blob = json.dumps(d, sort_keys=True, separators=(",", ":")).encode()
     return hashlib.sha256(blob).hexdigest()[:16]
+
+
+def with_image_scale(scene: Scene, scale: float) -> Scene:
+    """The scene with its camera image scaled by ``scale`` (e.g. 0.5 for half size).
+
+    Focal lengths and the principal point scale with the image so every ray lands on the
+    scaled image point; pixel centres stay aligned (``c' = (c + 0.5)·scale − 0.5``). Tests
+    and ``--fast`` runs use it to render small images of full-size presets.
+    """
+    if not scale > 0:
+        raise SceneError([("scale", scale, "must be positive")])
+    c = scene.camera
+    w, h = c.image_size
+    overrides = [
+        f"camera.image_size=[{max(1, round(w * scale))}, {max(1, round(h * scale))}]",
+        f"camera.fx_px={c.fx_px * scale!r}",
+        f"camera.fy_px={c.fy_px * scale!r}",
+        f"camera.skew_px={c.skew_px * scale!r}",
+        f"camera.cx_px={(c.cx_px + 0.5) * scale - 0.5!r}",
+        f"camera.cy_px={(c.cy_px + 0.5) * scale - 0.5!r}",
+    ]
+    return scene_from_dict(apply_overrides(scene_to_dict(scene), overrides))

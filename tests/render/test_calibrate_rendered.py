@@ -8,19 +8,18 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from boresim.bench.demo import _small
 from boresim.calib import calibrate_camera, evaluate
 from boresim.calib.io import load_observations
 from boresim.render.checkerboard import CheckerboardSource
 from boresim.render.pipeline import render_dataset
-from boresim.scene import load_scene
+from boresim.scene import load_scene, with_image_scale
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"
 
 
 @pytest.fixture(scope="module")
 def seed1_small(tmp_path_factory: pytest.TempPathFactory, variant: str) -> Path:
-    scene = _small(load_scene(SCENES / "seed1_checkerboard.toml"), 4)  # 348x260
+    scene = with_image_scale(load_scene(SCENES / "seed1_checkerboard.toml"), 0.25)  # 348x260
     out = tmp_path_factory.mktemp("seed1-small")
     render_dataset(scene, out, sources=[CheckerboardSource()], variant=variant)
     return out

@@ -15,7 +15,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from boresim.scene import Scene, load_scene
+from boresim.scene import Scene, load_scene, with_image_scale
 
 log = logging.getLogger(__name__)
 
@@ -82,22 +82,6 @@ def step_build(ctx: DemoContext) -> Section:
     )
 
 
-def _small(scene: Scene, scale: int) -> Scene:
-    """The scene at 1/scale resolution (intrinsics scaled, pixel centres kept aligned)."""
-    c = scene.camera
-    w, h = c.image_size
-    ov = [
-        f"camera.image_size=[{w // scale}, {h // scale}]",
-        f"camera.fx_px={c.fx_px / scale}",
-        f"camera.fy_px={c.fy_px / scale}",
-        f"camera.cx_px={(c.cx_px + 0.5) / scale - 0.5}",
-        f"camera.cy_px={(c.cy_px + 0.5) / scale - 0.5}",
-    ]
-    from boresim.scene import apply_overrides, scene_from_dict, scene_to_dict
-
-    return scene_from_dict(apply_overrides(scene_to_dict(scene), ov))
-
-
 def _render(ctx: DemoContext, scene: Scene, name: str, geometry: Any = None) -> Path:
     from boresim.dataset import DatasetError
     from boresim.render.pipeline import render_dataset
@@ -129,7 +113,7 @@ def step_camera(ctx: DemoContext) -> Section:
 
     scene = _scene(ctx, "seed1_checkerboard")
     if ctx.fast:
-        scene = _small(scene, 2)
+        scene = with_image_scale(scene, 0.5)
     ds = _render(ctx, scene, "checkerboard")
     loaded = load_observations(ds)
     obs = loaded.observations
@@ -196,7 +180,7 @@ def step_laser(ctx: DemoContext) -> Section:
 
     scene = _scene(ctx, "seed1_cylinder")
     if ctx.fast:
-        scene = _small(scene, 2)
+        scene = with_image_scale(scene, 0.5)
     out = _render(ctx, scene, "stripes", geometry=ctx.results.get("geometry"))
     ds = open_dataset(out)
     frames = G.stripe_frames_profiles(ds, "steger")
@@ -276,7 +260,7 @@ def step_light_plane(ctx: DemoContext) -> Section:
 
     scene = _scene(ctx, "seed1_lightplane")
     if ctx.fast:
-        scene = _small(scene, 2)
+        scene = with_image_scale(scene, 0.5)
     ds = open_dataset(_render(ctx, scene, "light_plane"))
     r = LP.light_plane_dataset(ds)
     res = r["result"]

@@ -506,7 +506,7 @@ def _why_none(res: Any, stats: dict[str, Any]) -> str:
 
 def run_task(task: dict[str, Any]) -> dict[str, Any]:
     """Entry point of a worker (process pool or Dask): dispatch on the task type/kind."""
-    from boresim.bench.provenance import package_versions
+    from boresim.provenance import package_versions
 
     if task["type"] == "render":
         return run_render(task)

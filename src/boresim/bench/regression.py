@@ -345,7 +345,7 @@ def update_baselines(
 ) -> None:
     """Write the current values as baselines (keeping the tolerance and direction of
     metrics already there; new ones get their definition's tolerance)."""
-    from boresim.bench.provenance import git_sha, package_versions
+    from boresim.provenance import git_sha, package_versions
 
     data = json.loads(path.read_text()) if path.exists() else {}
     metrics = dict(data.get("metrics", {}))

@@ -32,8 +32,8 @@ import numpy as np
 import boresim
 from boresim.bench.executors import Executor, SerialExecutor
 from boresim.bench.kinds import render_key, render_scene_and_scale, run_task
-from boresim.bench.provenance import git_sha
 from boresim.bench.spec import SweepError, SweepSpec, Task, point_seed_sequence
+from boresim.provenance import git_sha
 
 log = logging.getLogger(__name__)
 

@@ -306,3 +306,41 @@ def sensor_dict(
         d["aperture_radius_mm"] = float(camera.aperture_radius_mm)
         d["focus_distance_mm"] = float(camera.focus_distance_mm or 1.0)
     return d
+
+
+def render_pixels(
+    mi: Any,
+    mscene: Any,
+    camera: Camera,
+    T_world_cam: ArrayLike,
+    mask: Any,
+    spp: int,
+    *,
+    seed: int,
+    sampler: str,
+) -> Any:
+    """A second pass: the radiance of the ``mask`` pixels only, rendered at ``spp`` in the
+    already loaded Mitsuba scene ``mscene`` through a pixel-list sensor.
+
+    Parameters
+    ----------
+    mask : (H, W) bool — pixels to re-render (edge or stripe-band pixels).
+    seed : the frame's render seed; the pass uses a decorrelated sampler seed.
+
+    Returns
+    -------
+    (n,) float64 — radiance of the masked pixels in ``np.nonzero(mask)`` order.
+    """
+    v, u = np.nonzero(mask)
+    sensor = mi.load_dict(
+        sensor_dict(
+            camera,
+            T_world_cam,
+            spp,
+            seed=(int(seed) + 0x9E3779B9) % 2**32,
+            sampler=sampler,
+            pixels=np.stack([u, v], axis=1),
+        )
+    )
+    vals = np.array(mi.render(mscene, sensor=sensor, spp=spp), dtype=np.float64)
+    return np.asarray(vals.reshape(len(u), -1).mean(axis=1))

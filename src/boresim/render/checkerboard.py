@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boresim.camera import CameraModel
+from boresim.render.camera import render_pixels
 from boresim.render.frames import FrameSpec, RenderedFrame
 from boresim.render.radiometry import radiance_to_photons
 from boresim.scene import Checkerboard, Lighting, Scene
@@ -385,7 +386,16 @@ class CheckerboardSource:
             edge = edge_pixel_mask(board, scene.camera.model(), T) | ~self._pure(scene, radiance)
             n_edge = int(edge.sum())
             if n_edge:
-                radiance[edge] = self._render_pixels(scene, spec, mi, mscene, edge, edge_spp)
+                radiance[edge] = render_pixels(
+                    mi,
+                    mscene,
+                    scene.camera,
+                    np.eye(4),
+                    edge,
+                    edge_spp,
+                    seed=int(spec.params.get("render_seed", 0)),
+                    sampler=EDGE_SAMPLER,
+                )
         L_env, wavelength_nm = self.light(scene)
         photons = radiance_to_photons(radiance, scene.camera, wavelength_nm, exposure_s)
         meta = {
@@ -418,31 +428,3 @@ class CheckerboardSource:
         for level in (self.reflectance_light * L, self.reflectance_dark * L, L):
             out |= np.abs(radiance - level) <= 1e-5 * L
         return out
-
-    def _render_pixels(
-        self,
-        scene: Scene,
-        spec: FrameSpec,
-        mi: Any,
-        mscene: Any,
-        mask: NDArray[np.bool_],
-        spp: int,
-    ) -> NDArray[np.float64]:
-        """Radiance of the ``mask`` pixels rendered at ``spp`` (a pixel-list sensor)."""
-        from boresim.render.camera import sensor_dict
-
-        v, u = np.nonzero(mask)
-        seed = (int(spec.params.get("render_seed", 0)) + 0x9E3779B9) % 2**32
-        sensor = mi.load_dict(
-            sensor_dict(
-                scene.camera,
-                np.eye(4),
-                spp,
-                seed=seed,
-                sampler=EDGE_SAMPLER,
-                pixels=np.stack([u, v], axis=1),
-            )
-        )
-        vals = np.array(mi.render(mscene, sensor=sensor, spp=spp), dtype=np.float64)
-        vals = vals.reshape(len(u), -1).mean(axis=1)
-        return vals

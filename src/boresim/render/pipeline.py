@@ -19,7 +19,6 @@ from __future__ import annotations
 import hashlib
 import importlib
 import logging
-import subprocess
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -29,6 +28,7 @@ import numpy as np
 
 import boresim
 from boresim.dataset import Dataset, DatasetWriter, camera_json, open_dataset
+from boresim.provenance import git_sha
 from boresim.render.frames import FrameSource, FrameSpec
 from boresim.render.noise import apply_sensor_noise, noise_free_dn
 from boresim.scene import Checkerboard, Scene, StepTarget, scene_to_dict
@@ -101,22 +101,6 @@ def default_sources(scene: Scene, geometry: Any = None) -> list[FrameSource]:
     return out
 
 
-def git_sha() -> str | None:
-    """The commit of the boresim checkout, if it is one."""
-    here = Path(boresim.__file__).resolve().parent
-    try:
-        r = subprocess.run(
-            ["git", "-C", str(here), "rev-parse", "HEAD"],
-            capture_output=True,
-            text=True,
-            timeout=5,
-            check=False,
-        )
-    except (OSError, subprocess.TimeoutExpired):
-        return None
-    return r.stdout.strip() or None if r.returncode == 0 else None
-
-
 def dataset_header(scene: Scene, variant: str) -> dict[str, Any]:
     from boresim.render.variant import versions
 
@@ -131,7 +115,7 @@ def dataset_header(scene: Scene, variant: str) -> dict[str, Any]:
         "generator": {
             "name": "boresim",
             "version": boresim.__version__,
-            "git_sha": git_sha(),
+            "git_sha": git_sha() or None,
             **versions(variant),
         },
         "scene": scene_to_dict(scene),

@@ -49,6 +49,7 @@ from numpy.typing import NDArray
 
 from boresim.camera import CameraModel
 from boresim.render import probe as P
+from boresim.render.camera import render_pixels
 from boresim.render.frames import FrameSpec, RenderedFrame
 from boresim.scene import CalibrationCylinder, Laser, Probe, RifledBore, Scene
 from boresim.transforms import Array, apply, apply_dir
@@ -592,34 +593,6 @@ class StripeSource:
                 grown |= pad[dy : dy + h, dx : dx + w]
         return grown & (np.asarray(coverage) > 0)
 
-    def _render_pixels(
-        self,
-        scene: Scene,
-        spec: FrameSpec,
-        mi: Any,
-        mscene: Any,
-        optics: StationOptics,
-        mask: NDArray[np.bool_],
-        spp: int,
-    ) -> NDArray[np.float64]:
-        """Radiance of the ``mask`` pixels at ``spp`` (a pixel-list sensor, same scene)."""
-        from boresim.render.camera import sensor_dict
-
-        v, u = np.nonzero(mask)
-        seed = (int(spec.params.get("render_seed", scene.seed)) + 0x9E3779B9) % 2**32
-        sensor = mi.load_dict(
-            sensor_dict(
-                scene.camera,
-                optics.T_bore_cam_v,
-                spp,
-                seed=seed,
-                sampler=BAND_SAMPLER,
-                pixels=np.stack([u, v], axis=1),
-            )
-        )
-        vals = np.array(mi.render(mscene, sensor=sensor, spp=spp), dtype=np.float64)
-        return np.asarray(vals.reshape(len(u), -1).mean(axis=1))
-
     def _check(self, scene: Scene) -> tuple[Any, Probe, Laser]:
         missing = [n for n in ("part", "probe", "laser") if getattr(scene, n) is None]
         if missing:
@@ -684,8 +657,15 @@ class StripeSource:
             band = self.band_mask(radiance, truth["stripe_px"], coverage)
             n_band = int(band.sum())
             if n_band:
-                radiance[band] = self._render_pixels(
-                    scene, spec, mi, mscene, optics, band, band_spp
+                radiance[band] = render_pixels(
+                    mi,
+                    mscene,
+                    scene.camera,
+                    optics.T_bore_cam_v,
+                    band,
+                    band_spp,
+                    seed=int(spec.params.get("render_seed", scene.seed)),
+                    sampler=BAND_SAMPLER,
                 )
         radiance *= coverage * probe.camera_mirror.reflectance
         photons = radiance_to_photons(radiance, scene.camera, laser.wavelength_nm, exposure_s)

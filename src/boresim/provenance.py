@@ -1,4 +1,5 @@
-"""Provenance of sweep and benchmark rows: boresim version, git SHA, package versions."""
+"""Provenance of datasets, sweep rows and benchmarks: boresim version, git SHA, package
+versions."""
 
 from __future__ import annotations
 
