@@ -95,6 +95,115 @@ def tilt_depth_ratio(
     return (c1 - (laser_to_wall_mm / camera_to_wall_mm) * (c1 - c0)) / c0
 
 
+@dataclass(frozen=True)
+class SheetErrorBias:
+    """Predicted depth errors when the sheet is not where the measurement assumes it.
+
+    Per image column of a floor at ``depth_mm`` (columns where the true stripe exists):
+
+    Attributes
+    ----------
+    depth_mm : the true depth of the floor.
+    columns : (N,) image columns u (px).
+    relative_mm : (N,) read − true depth of the relative method: the stripe's displacement
+        from the true probe's own smooth-bore reference, read through the exact
+        depth–displacement relation of the assumed probe (NaN where the read depth falls
+        outside ``[0, 2·depth_mm]``).
+    triangulated_mm : (N,) read − true depth by triangulation: the true stripe pixel's ray
+        meets the assumed plane, ``r − R − depth_mm``.
+    """
+
+    depth_mm: float
+    columns: Array
+    relative_mm: Array
+    triangulated_mm: Array
+
+    def at(self, columns: ArrayLike) -> tuple[float, float]:
+        """Median (relative, triangulated) bias (mm) over the given columns (px)."""
+        m = np.isin(self.columns, np.asarray(columns, dtype=np.float64))
+        return float(np.nanmedian(self.relative_mm[m])), float(
+            np.nanmedian(self.triangulated_mm[m])
+        )
+
+
+def sheet_error_bias(
+    view_assumed: ProbeView, view_true: ProbeView, depth_mm: float, *, n_levels: int = 41
+) -> SheetErrorBias:
+    """The depth bias a misplaced light sheet causes, from the exact sheet geometry.
+
+    What a mirror tilt (or any other sheet error) does to the two measurements, for an
+    operator who calibrated with the probe of ``view_assumed`` and measures with the probe
+    of ``view_true`` (the same camera; the planes are in the unfolded camera frame, so the
+    station of ``view_assumed`` does not matter; ``view_true`` gives the camera pose):
+
+    - **Relative method** (:func:`plateau_depths` with a relation made on the assumed probe
+      and the reference stripe taken on the smooth bore with the true one): for each column,
+      the true displacement ``Δ_t = v_t(R + d) − v_t(R)`` read through the exact inverse of
+      the assumed probe's ``d ↦ v_a(R + d) − v_a(R)`` (tabulated on ``n_levels`` depths in
+      ``[0, 2d]``, linear interpolation; the curvature of the relation makes that error
+      ≈ 1e-5 mm at d = 2 mm). To first order this is ``d·(tilt_depth_ratio − 1)``; the exact
+      form also has the obliquity of the cylinder across the field (the column dependence
+      of the relation), which lowers the first-order figure by ≈ 8 % at the image centre
+      for the seed 1 probe and 0.5° (measured).
+    - **Triangulation with the assumed plane**: the true stripe pixel's ray meets the
+      assumed plane (:meth:`Plane.intersect_rays`), then ``r − R − d``. It carries a
+      wall offset (``depth_mm = 0``: the sheet's trace moved along the axis by ``e`` is read
+      ``≈ e·tan β`` off the wall) plus a depth term close to the relative method's.
+
+    Stripes are :func:`synthetic_probe_stripe` of the constant-depth walls (exact
+    truth, independent of the renderer); no noise.
+
+    Parameters
+    ----------
+    view_assumed : the probe the calibration describes (relation and light plane).
+    view_true : the probe the frames were taken with (its plane and pose are the truth).
+    depth_mm : the floor's depth d ≥ 0.
+    n_levels : depths tabulated for the inverse relation.
+
+    Returns
+    -------
+    SheetErrorBias
+        Per column; :meth:`SheetErrorBias.at` gives the median over a plateau's columns.
+    """
+
+    def wall(view: ProbeView, level: float) -> Array:
+        return synthetic_probe_stripe(view, lambda z, th: np.full_like(z, level), [level])
+
+    v_ref = wall(view_true, 0.0)
+    v_floor = wall(view_true, depth_mm) if depth_mm > 0 else v_ref
+    ok = np.isfinite(v_floor)
+    cols = np.nonzero(ok)[0].astype(np.float64)
+    # triangulation of the true pixels through the assumed plane, bore frame
+    q = np.stack([cols, v_floor[ok]], axis=1)
+    X = view_assumed.plane_cam.intersect_rays(view_true.camera.rays(q))
+    r, _, _ = cylindrical(apply(view_true.T_bore_cam, X))
+    tri = r - view_true.radius_mm - depth_mm
+    # relative method: the assumed probe's exact relation, inverted per column
+    rel = np.full(cols.shape, np.nan)
+    if depth_mm > 0:
+        a_ref = wall(view_assumed, 0.0)
+        grid = np.linspace(0.0, 2.0 * depth_mm, n_levels)
+        table = np.stack([wall(view_assumed, g) - a_ref for g in grid[1:]])
+        table = np.vstack([np.zeros_like(a_ref), table])
+        dt = v_floor - v_ref
+        for i, u in enumerate(cols.astype(np.int64)):
+            x = table[:, u]
+            if not np.isfinite(dt[u]) or not np.isfinite(x).all():
+                continue
+            order = np.argsort(x)
+            if x[order[0]] <= dt[u] <= x[order[-1]]:
+                rel[i] = float(np.interp(dt[u], x[order], grid[order])) - depth_mm
+    else:
+        rel = np.zeros(cols.shape)
+    log.debug(
+        "sheet error bias at d = %.3f mm: relative %.2f µm, triangulated %.2f µm (median)",
+        depth_mm,
+        1e3 * float(np.nanmedian(rel)) if np.isfinite(rel).any() else math.nan,
+        1e3 * float(np.median(tri)) if tri.size else math.nan,
+    )
+    return SheetErrorBias(float(depth_mm), cols, rel, tri)
+
+
 # --------------------------------------------------------------------------- triangulation
 
 
