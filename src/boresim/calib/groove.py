@@ -22,7 +22,8 @@ per-column std σ_v, and ``Δ ≈ f·d·cot β/Z``; so ``σ_h = √2·σ_v·Z/(f
 ``σ_h/√L`` over L independent columns (:func:`depth_sigma_mm`). A tilt δ of the laser mirror
 in the plane of incidence turns the sheet by 2δ: β' = β ± 2δ, and a relation that assumes β
 reads ``d·cot β'/cot β`` (≈ d·(1 ∓ 4δ) at 45°), less the share the moved trace takes back
-through perspective (:func:`tilt_depth_ratio`); calibrating the
+through perspective (:func:`tilt_depth_ratio`; exact, and for triangulation with the
+nominal plane: :func:`sheet_error_bias`); calibrating the
 relation with the same (tilted) probe absorbs it — that is the point of the relative method.
 """
 
@@ -142,13 +143,17 @@ def sheet_error_bias(
       the assumed probe's ``d ↦ v_a(R + d) − v_a(R)`` (tabulated on ``n_levels`` depths in
       ``[0, 2d]``, linear interpolation; the curvature of the relation makes that error
       ≈ 1e-5 mm at d = 2 mm). To first order this is ``d·(tilt_depth_ratio − 1)``; the exact
-      form also has the obliquity of the cylinder across the field (the column dependence
-      of the relation), which lowers the first-order figure by ≈ 8 % at the image centre
-      for the seed 1 probe and 0.5° (measured).
+      form also holds across the field, where the cylinder is seen obliquely (seed 1 probe,
+      laser-mirror tilt 0.5°: +13.30 µm per mm on the central floor columns of a ring
+      groove, +13.32 µm/mm from :func:`tilt_depth_ratio` with L = R, Z = 80 mm).
     - **Triangulation with the assumed plane**: the true stripe pixel's ray meets the
-      assumed plane (:meth:`Plane.intersect_rays`), then ``r − R − d``. It carries a
-      wall offset (``depth_mm = 0``: the sheet's trace moved along the axis by ``e`` is read
-      ``≈ e·tan β`` off the wall) plus a depth term close to the relative method's.
+      assumed plane (:meth:`Plane.intersect_rays`), then ``r − R − d``. On the smooth wall
+      (``depth_mm = 0``) this is an offset: the trace moved along the axis by ``e`` is read
+      off the wall by ≈ ``−e·Z/(Z·cot β + e)`` (the slope ``s = e/Z`` of the camera ray
+      meets the assumed plane); with the depth, ``s`` changes by ``−(cot β′ + s)/Z`` per mm,
+      so a groove's depth (floor minus smooth wall at the same columns) carries ≈
+      ``(cot β′ + s)(1 − 2s/cot β) − 1`` per mm (seed 1 probe, 0.5°: offset +1.72 mm,
+      +60 µm per mm of depth, against +13 µm/mm for the relative method).
 
     Stripes are :func:`synthetic_probe_stripe` of the constant-depth walls (exact
     truth, independent of the renderer); no noise.
