@@ -82,6 +82,11 @@ def test_relation_and_triangulation_noise_free() -> None:
         if p.triangulated_mm > 0.5:  # the 4 mm steps, as arcs (edges trimmed)
             assert 3.4 < p.arc_mm < 4.0
     assert not G.calibrate_depth_relation([np.full(100, np.nan)], 1.0, 4)
+    # Without a laser calibration (no reference stripe) the steps are still separated, on
+    # the triangulated depth profile, not merged into one plateau.
+    pds = G.plateau_depths(v, None, None, view)
+    assert sorted(round(p.triangulated_mm, 6) for p in pds) == got
+    assert all(math.isnan(p.relative_mm) for p in pds)
 
 
 def test_groove_arrays_1_and_2_mm() -> None:

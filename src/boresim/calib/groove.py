@@ -560,18 +560,35 @@ class PlateauDepth:
 
 def plateau_depths(
     v_px: ArrayLike,
-    v_ref_px: ArrayLike,
+    v_ref_px: ArrayLike | None,
     relation: DepthRelation | None,
     view: ProbeView | None = None,
     *,
     jump_px: float = tol.SEGMENT_JUMP_PX,
 ) -> list[PlateauDepth]:
-    """Plateaus of one stripe (v per column u) and their depths by both methods."""
+    """Plateaus of one stripe (v per column u) and their depths by both methods.
+
+    Without a reference stripe (``v_ref_px`` None: no laser calibration) the plateaus are
+    found on the triangulated depth profile instead (``view`` required), with a jump of
+    ``SEGMENT_JUMP_MM``: a displacement against the stripe itself would be zero everywhere
+    and merge every step into one plateau.
+    """
     v = np.asarray(v_px, dtype=np.float64)
-    dv = v - np.asarray(v_ref_px, dtype=np.float64)
-    out = []
     u = np.arange(len(v), dtype=np.float64)
-    for s in segment_profile(dv, jump=jump_px):
+    if v_ref_px is None:
+        if view is None:
+            raise ValueError("plateau_depths needs v_ref_px or a view")
+        dv = np.full(len(v), np.nan)
+        ok = np.isfinite(v)
+        r_all, _, _ = cylindrical(triangulate_bore(view, np.stack([u[ok], v[ok]], axis=1)))
+        dv[ok] = r_all - view.radius_mm
+        segments = segment_profile(dv, jump=tol.SEGMENT_JUMP_MM)
+        relation = None
+    else:
+        dv = v - np.asarray(v_ref_px, dtype=np.float64)
+        segments = segment_profile(dv, jump=jump_px)
+    out = []
+    for s in segments:
         sl = slice(s.start, s.stop)
         if relation is not None:
             d_col = relation.depth(dv[sl], u[sl])
@@ -1013,7 +1030,7 @@ def score_plateaus(
         v = f["v"]
         view: ProbeView = f["view"]
         rel = calibration.relation if calibration is not None else None
-        ref = calibration.v_ref_px if calibration is not None else v
+        ref = calibration.v_ref_px if calibration is not None else None
         for p in plateau_depths(v, ref, rel, view):
             if not np.isfinite(p.triangulated_mm):
                 continue

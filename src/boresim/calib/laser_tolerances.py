@@ -71,6 +71,9 @@ MIN_SEGMENT_ROWS = 8
 SEGMENT_EDGE_ROWS = 3
 #: A jump between neighbouring rows larger than this (px) starts a new segment.
 SEGMENT_JUMP_PX = 2.0
+#: The same on a triangulated depth profile (mm), when there is no reference stripe: steps
+#: are 1 mm, the depth noise of one column a few µm.
+SEGMENT_JUMP_MM = 0.1
 #: Depth–displacement polynomial degree (no constant term). The perspective term makes the
 #: relation d = Z·Δ/(f·cot β − Δ) slightly convex; degree 3 fits 0–4 mm to 0.05 µm (measured).
 DEPTH_FIT_DEGREE = 3
