@@ -184,7 +184,7 @@ def step_laser(ctx: DemoContext) -> Section:
     out = _render(ctx, scene, "stripes", geometry=ctx.results.get("geometry"))
     ds = open_dataset(out)
     frames = G.stripe_frames_profiles(ds, "steger")
-    info = G._part_info(ds)
+    info = G.part_info(ds)
     cal, _, _ = G.calibrate_laser_dataset(frames, info["part"])
     if not isinstance(cal, G.LaserCalibration):
         return Section("Laser stripes (seed 1 §4.3)", ["result"], [[f"failed: {cal.reason}"]])

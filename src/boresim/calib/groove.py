@@ -712,7 +712,8 @@ def _frame_view(ds: Any, frame: dict[str, Any], camera: CameraModel, radius: flo
     return ProbeView(camera, plane, np.asarray(frame["T_bore_cam_virtual"], float), radius)
 
 
-def _part_info(ds: Any) -> dict[str, Any]:
+def part_info(ds: Any) -> dict[str, Any]:
+    """The dataset's part: ``{"kind", "R" (nominal bore radius, mm), "part" (scene dict)}``."""
     scene = ds.scene or {}
     part = scene.get("part") or {}
     if part.get("kind") == "rifled_bore":
@@ -751,7 +752,7 @@ def stripe_frames_profiles(
     from boresim.calib.stripe import StripeCentres, extract_stripe
 
     cam = camera or ds.camera_model()
-    R = _part_info(ds)["R"]
+    R = part_info(ds)["R"]
     noise = dict(getattr(ds, "camera", {}).get("noise_model") or {})
     out = []
     for f in ds.of_kind("stripe"):

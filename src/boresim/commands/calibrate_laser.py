@@ -41,7 +41,7 @@ def run(args: argparse.Namespace) -> int:
     has_lp = any(True for _ in ds.of_kind("light_plane"))
     lp_payload = _light_plane(ds, args.method) if has_lp else None
     info: dict[str, Any] = (
-        G._part_info(ds) if any(True for _ in ds.of_kind("stripe")) else {"kind": None}
+        G.part_info(ds) if any(True for _ in ds.of_kind("stripe")) else {"kind": None}
     )
     if info["kind"] != "calibration_cylinder":
         if lp_payload is None:

@@ -43,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(str(err)) from None
     out = Path(args.out) if args.out else Path(args.dataset) / "measure"
     out.mkdir(parents=True, exist_ok=True)
-    info = G._part_info(ds)
+    info = G.part_info(ds)
     if info["kind"] == "rifled_bore":
         return _run_rifled(args, ds, out)
     cal_path = Path(args.calibration or Path(args.dataset) / "laser" / "laser_calibration.json")
