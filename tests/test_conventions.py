@@ -151,3 +151,22 @@ def test_undistort_handles_strong_distortion() -> None:
     xy = g.reshape(-1, 2)
     back = undistort_normalized(distort_normalized(xy, dist), dist)
     np.testing.assert_allclose(back, xy, atol=1e-12)
+
+
+@settings(max_examples=80, deadline=None)
+@given(vec3, st.floats(-1e-4, 1e-4))
+def test_rotvec_is_accurate_near_180_degrees(axis, delta) -> None:  # type: ignore[no-untyped-def]
+    n = float(np.linalg.norm(axis))
+    if n < 1e-3:
+        return
+    k = axis / n
+    R = rodrigues(k * (np.pi - abs(delta)))
+    np.testing.assert_allclose(rodrigues(rotvec(R)), R, atol=1e-9)
+
+
+def test_undistort_beyond_the_fold_is_nan_not_a_wrong_ray() -> None:
+    # k1 = -0.3: x_d = x(1 - 0.3 x²) peaks at x = 1/√0.9 (x_d ≈ 0.703); nothing maps beyond.
+    dist = np.array([-0.3, 0.0, 0.0, 0.0, 0.0])
+    out = undistort_normalized(np.array([[0.5, 0.0], [0.8, 0.0]]), dist)
+    np.testing.assert_allclose(distort_normalized(out[:1], dist), [[0.5, 0.0]], atol=1e-12)
+    assert np.isnan(out[1]).all()

@@ -216,7 +216,17 @@ def test_rifled_bore_checks() -> None:
     with pytest.raises(SceneError, match="groove_width_mm"):
         scene_from_dict({"name": "b", "part": {"kind": "rifled_bore", "groove_width_mm": 6.0}})
     with pytest.raises(SceneError, match="exactly one"):
-        scene_from_dict({"name": "b", "part": {"kind": "rifled_bore", "twist_angle_deg": 6.0}})
+        scene_from_dict(
+            {
+                "name": "b",
+                "part": {"kind": "rifled_bore", "twist_angle_deg": 6.0, "twist_calibers": 25.0},
+            }
+        )
+    # The helix angle alone is enough (twist_calibers' default steps aside), in TOML too,
+    # and such a scene round-trips.
+    s = loads_toml('name = "b"\n[part]\nkind = "rifled_bore"\ntwist_angle_deg = 6.0\n')
+    assert isinstance(s.part, RifledBore) and s.part.twist_calibers is None
+    assert loads_toml(dumps_toml(s)) == s
     b = RifledBore(twist_calibers=None, twist_angle_deg=6.0)
     assert b.helix_angle_rad == pytest.approx(0.10471975511965977)
     b = RifledBore(twist_calibers=25.0)

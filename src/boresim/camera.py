@@ -49,7 +49,9 @@ def undistort_normalized(xy_d: ArrayLike, dist: ArrayLike, iterations: int = 20)
     """Invert :func:`distort_normalized` by Newton's method (to ~1e-14 in normalised units).
 
     Points outside the region where the distortion is monotonic have no unique inverse;
-    Newton then returns the root nearest the distorted point.
+    Newton then returns the root nearest the distorted point. Points where it does not
+    converge (beyond the fold of a strong barrel distortion, where the Jacobian is
+    singular) come back as NaN rather than as a wrong ray.
     """
     xy_d = np.asarray(xy_d, dtype=np.float64)
     d = np.asarray(dist, dtype=np.float64).reshape(5)
@@ -59,9 +61,15 @@ def undistort_normalized(xy_d: ArrayLike, dist: ArrayLike, iterations: int = 20)
         if np.max(np.abs(r), initial=0.0) < 1e-15:
             break
         J = _distort_jacobian(xy, d)
-        step = np.linalg.solve(J, r[..., None])[..., 0]
+        det = J[..., 0, 0] * J[..., 1, 1] - J[..., 0, 1] * J[..., 1, 0]
+        ok = np.abs(det) > 1e-12
+        det = np.where(ok, det, 1.0)
+        step_x = (J[..., 1, 1] * r[..., 0] - J[..., 0, 1] * r[..., 1]) / det
+        step_y = (J[..., 0, 0] * r[..., 1] - J[..., 1, 0] * r[..., 0]) / det
+        step = np.stack([np.where(ok, step_x, 0.0), np.where(ok, step_y, 0.0)], axis=-1)
         xy = xy - step
-    return xy
+    residual = np.abs(distort_normalized(xy, d) - xy_d).max(axis=-1, initial=0.0)
+    return np.where((residual < 1e-9)[..., None], xy, np.nan)
 
 
 @dataclass(frozen=True)

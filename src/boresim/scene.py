@@ -372,6 +372,15 @@ class RifledBore(Model):
         a = self.helix_angle_rad
         return math.inf if a == 0.0 else math.pi * self.caliber_mm / math.tan(a)
 
+    @model_validator(mode="before")
+    @classmethod
+    def _twist_given_as_angle(cls, data: Any) -> Any:
+        # twist_calibers has a default and TOML has no null: a scene that gives the helix
+        # angle (and a JSON scene written without the None) means "no calibres per turn".
+        if isinstance(data, dict) and "twist_angle_deg" in data and "twist_calibers" not in data:
+            data = {**data, "twist_calibers": None}
+        return data
+
     @model_validator(mode="after")
     def _consistent(self) -> RifledBore:
         wall = (self.outer_diameter_mm - self.caliber_mm) / 2.0

@@ -68,21 +68,27 @@ def rodrigues(rvec: ArrayLike) -> Array:
 
 
 def rotvec(R: ArrayLike) -> Array:
-    """Axis-angle vector (rad) of a rotation matrix; inverse of :func:`rodrigues`."""
+    """Axis-angle vector (rad) of a rotation matrix; inverse of :func:`rodrigues`.
+
+    The angle comes from ``atan2(sin θ, cos θ)`` (``arccos`` of the trace loses accuracy
+    near 0 and π); near π the axis comes from the symmetric part ``(R + Rᵀ)/2 − cos θ·I =
+    (1 − cos θ)·k kᵀ``, its sign from the skew part.
+    """
     R = np.asarray(R, dtype=np.float64)
-    cos_t = np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0)
-    theta = float(np.arccos(cos_t))
+    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])  # 2 sin θ · k
+    s = float(np.linalg.norm(w)) / 2.0
+    c = float(np.clip((np.trace(R) - 1.0) / 2.0, -1.0, 1.0))
+    theta = float(np.arctan2(s, c))
     if theta < 1e-12:
-        return np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]]) / 2.0
-    if np.pi - theta < 1e-6:
-        # Near 180°: take the axis from the symmetric part (the skew part vanishes).
-        B = (R + np.eye(3)) / 2.0
-        axis = np.sqrt(np.clip(np.diag(B), 0.0, None))
-        i = int(np.argmax(axis))
-        axis = B[:, i] / np.sqrt(B[i, i])
-        return axis * theta
-    w = np.array([R[2, 1] - R[1, 2], R[0, 2] - R[2, 0], R[1, 0] - R[0, 1]])
-    return w * theta / (2.0 * np.sin(theta))
+        return w / 2.0
+    if np.pi - theta < 1e-3:
+        K = ((R + R.T) / 2.0 - c * np.eye(3)) / (1.0 - c)  # = k kᵀ
+        i = int(np.argmax(np.diag(K)))
+        k = K[:, i] / np.sqrt(K[i, i])
+        if float(np.dot(k, w)) < 0.0:
+            k = -k
+        return k / np.linalg.norm(k) * theta
+    return w / (2.0 * s) * theta
 
 
 def euler_xyz_deg(angles_deg: ArrayLike) -> Array:

@@ -109,7 +109,10 @@ class Geometry:
         written = []
         if self.source_dir is not None:
             for name in self.file_names():
-                _copy(self.source_dir / name, out / name)
+                if name == "scene.json":  # this scene's, not the cache entry's
+                    (out / name).write_text(self.scene_json)
+                else:
+                    _copy(self.source_dir / name, out / name)
                 written.append(out / name)
             return written
         for name, shape in sorted(self.shapes.items()):
@@ -148,6 +151,14 @@ def write_atomic(geometry: Geometry, out_dir: str | Path) -> list[Path]:
         files = geometry.write(tmp)
         if not out.exists():
             tmp.rename(out)
+        elif (out / "features.json").exists():
+            # An earlier build's folder: swap it whole, so no file of the old build (a
+            # component the new scene lacks) is left behind, and nothing mixes old and new.
+            old = out.parent / f".{out.name}.old-{uuid.uuid4().hex[:8]}"
+            out.rename(old)
+            tmp.rename(out)
+            shutil.rmtree(old, ignore_errors=True)
+            files = [out / f.name for f in files]
         else:
             for f in files:
                 dst = out / f.name
@@ -306,6 +317,9 @@ def build(scene: Scene, cache_dir: str | Path | None = None, use_cache: bool = T
         g = _load_cached(entry, key)
         if g is not None:
             log.info("geometry %s: cache hit (%s)", key, entry)
+            # The entry is shared by every scene with this geometry (the key hashes only
+            # part, probe, target and mesh): its scene.json is another scene's.
+            g.scene_json = dumps_json(scene) + "\n"
             return g
         log.warning("geometry cache entry %s is stale or incomplete; rebuilding", entry)
     g = _build_fresh(scene)
