@@ -69,3 +69,12 @@ def test_failed_write_leaves_no_partial_files(tmp_path: Path) -> None:
 def test_not_a_dataset(tmp_path: Path) -> None:
     with pytest.raises(DatasetError, match=r"no dataset\.json"):
         open_dataset(tmp_path)
+
+
+def test_resume_refuses_another_renderer(tmp_path: Path) -> None:
+    header = {"scene": {"name": "s"}, "generator": {"variant": "llvm_ad_mono", "mitsuba": "3.9.1"}}
+    DatasetWriter.create(tmp_path, header, camera_json(CAM))
+    DatasetWriter.create(tmp_path, header, camera_json(CAM))  # same renderer: resumes
+    other = {**header, "generator": {"variant": "scalar_rgb", "mitsuba": "3.9.1"}}
+    with pytest.raises(DatasetError, match="variant"):
+        DatasetWriter.create(tmp_path, other, camera_json(CAM))

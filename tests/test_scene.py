@@ -146,6 +146,9 @@ def test_overrides_reach_lists_and_create_tables() -> None:
     assert s.part.sections[2].depth_mm == 1.5  # type: ignore[union-attr]
     assert s.laser is not None and s.laser.power_mw == 100
     assert s.camera.name == "Basler" and s.camera.dist[0] == 0.1
+    # A value that parses as a TOML number or boolean is still text for a text field.
+    s = load_scene(SCENES / "seed1_cylinder.toml", ["camera.name=2024", "description=true"])
+    assert (s.camera.name, s.description) == ("2024", "true")
     s = load_scene(SCENES / "seed1_checkerboard.toml", ["laser.power_mw=5"])
     assert s.laser is not None and s.laser.wavelength_nm == Laser().wavelength_nm
 

@@ -43,6 +43,11 @@ CONVENTIONS = {
 }
 
 
+#: generator fields that must match for a dataset to be resumed (not the git SHA: code that
+#: changed without changing the scene or the renderer may resume).
+RESUME_GENERATOR_KEYS = ("variant", "mitsuba", "drjit")
+
+
 class DatasetError(ValueError):
     """A dataset is missing, incomplete or not of this layout (the message says which)."""
 
@@ -141,6 +146,16 @@ class DatasetWriter:
                 raise DatasetError(
                     f"{root} holds a dataset of another scene; choose a new output folder"
                 )
+            # Frames of one dataset come from one renderer: resuming with another variant
+            # or Mitsuba/Dr.Jit version would mix images that are not bit-for-bit alike.
+            for key in RESUME_GENERATOR_KEYS:
+                was = (old.get("generator") or {}).get(key)
+                now = (header.get("generator") or {}).get(key)
+                if was is not None and now is not None and was != now:
+                    raise DatasetError(
+                        f"{root} was rendered with {key} {was!r}, this run has {now!r}; "
+                        "choose a new output folder"
+                    )
             w.frames = {f["id"]: f for f in _read_frames(root)}
         else:
             (root / "images").mkdir(parents=True, exist_ok=True)

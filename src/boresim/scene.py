@@ -867,12 +867,31 @@ def dumps_json(scene: Scene) -> str:
     return json.dumps(scene_to_dict(scene), indent=2, sort_keys=True)
 
 
+def _with_overrides(data: dict[str, Any], overrides: Sequence[str], source: str) -> Scene:
+    """Apply ``--set`` overrides and validate. A value parsed as TOML that lands on a string
+    field (``--set camera.name=2024``) is taken as the text the user typed."""
+    d = apply_overrides(data, overrides)
+    try:
+        return Scene.model_validate(d)
+    except ValidationError as err:
+        raw = {k.strip(): v for k, _, v in (o.partition("=") for o in overrides)}
+        retry = [
+            path
+            for e in err.errors(include_url=False)
+            if e["type"] == "string_type" and (path := _format_loc(e["loc"])) in raw
+        ]
+        if not retry:
+            raise SceneError(_problems(err), source) from None
+        d = apply_overrides(d, [f"{p}={json.dumps(raw[p])}" for p in retry])
+        return scene_from_dict(d, source)
+
+
 def loads_toml(text: str, overrides: Sequence[str] = (), source: str = "") -> Scene:
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise SceneError([("(file)", _MISSING, f"not valid TOML: {err}")], source) from None
-    return scene_from_dict(apply_overrides(data, overrides), source)
+    return _with_overrides(data, overrides, source)
 
 
 def load_scene(path: str | Path, overrides: Sequence[str] = ()) -> Scene:
@@ -889,7 +908,7 @@ def load_scene(path: str | Path, overrides: Sequence[str] = ()) -> Scene:
             raise SceneError([("(file)", _MISSING, f"not valid JSON: {err}")], str(path)) from None
         if not isinstance(data, dict):
             raise SceneError([("(file)", _MISSING, "a scene is a JSON object")], str(path))
-        return scene_from_dict(apply_overrides(data, overrides), str(path))
+        return _with_overrides(data, overrides, str(path))
     return loads_toml(text, overrides, str(path))
 
 

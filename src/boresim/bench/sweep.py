@@ -18,10 +18,12 @@ between two runs of the same sweep.
 
 from __future__ import annotations
 
+import contextlib
 import json
 import logging
 import os
 import tempfile
+import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -60,12 +62,18 @@ class SweepRun:
     notes: list[str] = field(default_factory=list)
 
 
+#: Age (s) after which a part file's temp file counts as left by an interrupted run.
+STALE_TMP_S = 600.0
+
+
 def _atomic_write(path: Path, write: Callable[[str], None]) -> None:
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     os.close(fd)
     try:
         write(tmp)
+        with open(tmp, "rb") as f:  # durable before the rename marks the part done
+            os.fsync(f.fileno())
         os.replace(tmp, path)
     except BaseException:
         Path(tmp).unlink(missing_ok=True)
@@ -280,8 +288,13 @@ def run_sweep(
     _manifest(spec, out)
     parts = out / "parts"
     parts.mkdir(exist_ok=True)
+    # Temp files of an interrupted run; young ones may belong to a sweep still running on
+    # this folder, whose rename would then fail, so only old ones are cleared.
+    now = time.time()
     for stale in parts.glob(".*.tmp"):
-        stale.unlink(missing_ok=True)
+        with contextlib.suppress(OSError):
+            if now - stale.stat().st_mtime > STALE_TMP_S:
+                stale.unlink()
     done = {p.name for p in parts.glob("*.parquet")}
     tasks = spec.tasks()
     todo = [t for t in tasks if t.part_name not in done]

@@ -270,13 +270,17 @@ def _load_cached(entry: Path, key: str) -> Geometry | None:
     names = feats.get("files", [])
     if not all((entry / n).is_file() for n in names):
         return None
-    meshes = {n[:-4]: meshing.read_ply(entry / n) for n in names if n.endswith(".ply")}
+    try:  # a concurrent build may swap the entry while it is read: then it is a miss
+        meshes = {n[:-4]: meshing.read_ply(entry / n) for n in names if n.endswith(".ply")}
+        scene_json = (entry / "scene.json").read_text()
+    except OSError:
+        return None
     steps = {n[:-5]: entry / n for n in names if n.endswith(".step")}
     return Geometry(
         meshes=meshes,
         features=feats,
         step_files=steps,
-        scene_json=(entry / "scene.json").read_text(),
+        scene_json=scene_json,
         key=key,
         cached=True,
         source_dir=entry,
@@ -324,7 +328,9 @@ def build(scene: Scene, cache_dir: str | Path | None = None, use_cache: bool = T
         log.warning("geometry cache entry %s is stale or incomplete; rebuilding", entry)
     g = _build_fresh(scene)
     root.mkdir(parents=True, exist_ok=True)
-    if entry.exists():
+    if entry.exists() and _load_cached(entry, key) is None:
+        # Stale or incomplete. (A complete entry that appeared while this build ran was
+        # written by a concurrent build of the same key: write_atomic swaps it whole.)
         shutil.rmtree(entry, ignore_errors=True)
     try:
         write_atomic(g, entry)
