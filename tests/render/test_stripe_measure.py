@@ -72,3 +72,24 @@ def test_groove_depths_on_rendered_cylinder(tmp_path: Path, variant: str) -> Non
     for s in scores:
         assert abs(s.err_triangulated_mm) <= s.tol_mm, s.to_dict()
         assert np.isfinite(s.err_relative_mm) and abs(s.err_relative_mm) <= s.tol_mm
+
+    # The same chain through the CLI: calibrate laser, then measure with that calibration.
+    import json
+
+    from boresim import cli
+
+    cal_dir, out = tmp_path / "cal", tmp_path / "measure"
+    assert cli.main(["calibrate", "laser", str(tmp_path / "ds"), "-o", str(cal_dir)]) == 0
+    cal_json = cal_dir / "laser_calibration.json"
+    assert (
+        cli.main(["measure", str(tmp_path / "ds"), "--calibration", str(cal_json), "-o", str(out)])
+        == 0
+    )
+    js = json.loads((out / "measure.json").read_text())
+    assert (out / "surface.ply").stat().st_size > 0 and (out / "measure.png").exists()
+    by_id = {p["feature"]: p for p in js["plateaus"] if "groove" in p["feature"]}
+    for p in by_id.values():
+        assert (
+            abs(p["err_relative_mm"]) <= p["tol_mm"]
+            and abs(p["err_triangulated_mm"]) <= (p["tol_mm"])
+        ), p

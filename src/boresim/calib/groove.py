@@ -1065,6 +1065,50 @@ def score_plateaus(
     return out
 
 
+@dataclass
+class CylinderMeasurement:
+    """`boresim measure` on a calibration cylinder: every plateau of every stripe frame
+    scored against features.json, and the triangulated surface.
+
+    Attributes
+    ----------
+    frames : :func:`stripe_frames_profiles` output (for plots).
+    scores : per plateau, both methods against the CAD depth (:class:`DepthScore`).
+    points_bore_mm : (N, 3) float64 — every stripe column triangulated, bore frame, mm.
+    calibration_frames : ids of the frames the laser calibration was made on.
+    """
+
+    frames: list[dict[str, Any]]
+    scores: list[DepthScore]
+    points_bore_mm: Array
+    calibration_frames: set[str]
+
+    def __bool__(self) -> bool:
+        return True
+
+
+def measure_cylinder(
+    ds: Any, calibration: LaserCalibration | None, method: str = "steger"
+) -> CylinderMeasurement | GrooveFailure:
+    """Measure a calibration-cylinder dataset: plateau depths by the relative method (with
+    ``calibration``; NaN without) and by triangulation, scored against features.json."""
+    frames = stripe_frames_profiles(ds, method)
+    if not frames:
+        return GrooveFailure("no stripe frames")
+    scores = score_plateaus(
+        frames, calibration, part_features(ds), ds.camera.get("noise_model", {})
+    )
+    cloud = []
+    for f in frames:
+        v = f["v"]
+        ok = np.isfinite(v)
+        if ok.any():
+            cloud.append(triangulate_bore(f["view"], np.stack([np.nonzero(ok)[0], v[ok]], 1)))
+    pts = np.concatenate(cloud) if cloud else np.zeros((0, 3))
+    cal_frames = set(calibration.calibration_frames) if calibration is not None else set()
+    return CylinderMeasurement(frames, scores, pts, cal_frames)
+
+
 def write_ply(path: Any, points_mm: ArrayLike, comment: str = "bore frame, mm") -> None:
     """Write (N, 3) points (mm) as an ASCII PLY point cloud."""
     pts = np.asarray(points_mm, dtype=np.float64).reshape(-1, 3)

@@ -50,20 +50,11 @@ def run(args: argparse.Namespace) -> int:
     cal = None
     if cal_path.exists():
         cal = G.LaserCalibration.from_dict(json.loads(cal_path.read_text()))
-    frames = G.stripe_frames_profiles(ds, args.method)
-    if not frames:
-        raise UsageError(f"{args.dataset}: no stripe frames")
-    features = G.part_features(ds)
-    scores = G.score_plateaus(frames, cal, features, ds.camera.get("noise_model", {}))
-    cloud = []
-    for f in frames:
-        v = f["v"]
-        ok = np.isfinite(v)
-        if ok.any():
-            cloud.append(G.triangulate_bore(f["view"], np.stack([np.nonzero(ok)[0], v[ok]], 1)))
-    pts = np.concatenate(cloud) if cloud else np.zeros((0, 3))
+    m = G.measure_cylinder(ds, cal, args.method)
+    if not isinstance(m, G.CylinderMeasurement):
+        raise UsageError(f"{args.dataset}: {m.reason}")
+    frames, scores, pts, calibrated = m.frames, m.scores, m.points_bore_mm, m.calibration_frames
     G.write_ply(out / "surface.ply", pts)
-    calibrated = set(cal.calibration_frames) if cal is not None else set()
     write_json_atomic(
         out / "measure.json",
         {
