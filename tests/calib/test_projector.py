@@ -201,3 +201,27 @@ def test_projector_image_shows_the_board(noisy: Views) -> None:
     ok = np.isfinite(vals)
     assert ok.sum() > 10
     assert np.max(vals[ok & dark]) < np.min(vals[ok & ~dark])
+
+
+def test_triangulation_through_rows_and_columns_of_a_distorted_projector() -> None:
+    """Camera ray ∩ the surface of constant u_p, and of constant v_p, are both exact (the
+    surfaces are curved by the projector's distortion; the iteration follows them)."""
+    from boresim.camera import CameraModel
+    from boresim.transforms import apply, invert, make_T, rodrigues
+
+    cam = CameraModel.from_params((640, 480), 800, 810, 320, 240, dist=(-0.2, 0.1, 1e-3, -1e-3, 0))
+    proj = CameraModel.from_params(
+        (1024, 768), 1800, 1790, 512, 700, dist=(0.05, -0.02, 5e-4, 3e-4, 0)
+    )
+    T = make_T(rodrigues([-0.3, -0.25, 0.02]), [120.0, 0.0, 10.0])
+    rng = np.random.default_rng(0)
+    P = np.column_stack(
+        [rng.uniform(-60, 60, 50), rng.uniform(-40, 60, 50), rng.uniform(380, 450, 50)]
+    )
+    q, uv = cam.project(P), proj.project(apply(invert(T), P))
+    ok = (uv > 0).all(axis=1) & (uv[:, 0] < 1024) & (uv[:, 1] < 768)
+    assert ok.sum() > 40
+    by_u = PJ.triangulate_column(cam, proj, T, q[ok], uv[ok, 0])
+    by_v = PJ._triangulate_surface(cam, proj, T, q[ok], uv[ok, 1], None, axis=1, iterations=10)
+    np.testing.assert_allclose(by_u, P[ok], atol=1e-8)
+    np.testing.assert_allclose(by_v, P[ok], atol=1e-8)

@@ -862,31 +862,52 @@ def triangulate_column(
     at the current row estimate (``v_p_hint`` or the principal row) is intersected, the point
     is projected to get a new row, and this repeats ``iterations`` times.
     """
+    return _triangulate_surface(
+        camera, projector, T_cam_proj, q_cam, u_p, v_p_hint, axis=0, iterations=iterations
+    )
+
+
+def _triangulate_surface(
+    camera: CameraModel,
+    projector: CameraModel,
+    T_cam_proj: ArrayLike,
+    q_cam: ArrayLike,
+    coord: ArrayLike,
+    other_hint: ArrayLike | None,
+    *,
+    axis: int,
+    iterations: int,
+) -> Array:
+    """Camera ray ∩ the projector's surface where DMD coordinate ``axis`` (0: u, 1: v)
+    equals ``coord``; ``other_hint`` starts the other coordinate (see triangulate_column)."""
     q = np.asarray(q_cam, dtype=np.float64).reshape(-1, 2)
-    u = np.asarray(u_p, dtype=np.float64).reshape(-1)
+    fixed = np.asarray(coord, dtype=np.float64).reshape(-1)
     T = np.asarray(T_cam_proj, dtype=np.float64)
     R, c = T[:3, :3], T[:3, 3]
     d = camera.rays(q)
-    v = (
-        np.full(len(u), projector.cy)
-        if v_p_hint is None
-        else np.asarray(v_p_hint, dtype=np.float64).reshape(-1).copy()
+    centre = projector.cy if axis == 0 else projector.cx
+    free = (
+        np.full(len(fixed), centre)
+        if other_hint is None
+        else np.asarray(other_hint, dtype=np.float64).reshape(-1).copy()
     )
-    v = np.where(np.isfinite(v), v, projector.cy)
+    free = np.where(np.isfinite(free), free, centre)
     Tpc = invert(T)
-    P = np.full((len(u), 3), np.nan)
+    P = np.full((len(fixed), 3), np.nan)
     n_it = 1 if not np.any(projector.dist) and projector.skew == 0 else max(1, iterations)
     for _ in range(n_it):
-        x0 = _proj_normalized(projector, np.stack([u, v], axis=1))
-        x1 = _proj_normalized(projector, np.stack([u, v + 1.0], axis=1))
-        r1 = np.concatenate([x0, np.ones((len(u), 1))], axis=1) @ R.T
-        r2 = np.concatenate([x1 - x0, np.zeros((len(u), 1))], axis=1) @ R.T
+        uv = np.stack([fixed, free], axis=1) if axis == 0 else np.stack([free, fixed], axis=1)
+        step = np.array([0.0, 1.0]) if axis == 0 else np.array([1.0, 0.0])
+        x0 = _proj_normalized(projector, uv)
+        x1 = _proj_normalized(projector, uv + step)
+        r1 = np.concatenate([x0, np.ones((len(fixed), 1))], axis=1) @ R.T
+        r2 = np.concatenate([x1 - x0, np.zeros((len(fixed), 1))], axis=1) @ R.T
         n = np.cross(r1, r2)
         with np.errstate(invalid="ignore", divide="ignore"):
             s = (n @ c) / np.sum(n * d, axis=1)
         P = s[:, None] * d
-        v_new = projector.project(apply(Tpc, P))[:, 1]
-        v = np.where(np.isfinite(v_new), v_new, v)
+        new = projector.project(apply(Tpc, P))[:, 1 - axis]
+        free = np.where(np.isfinite(new), new, free)
     return np.asarray(P)
 
 
@@ -932,7 +953,9 @@ def reconstruct(
     elif mode == "u":
         P = triangulate_column(camera, projector, T_cam_proj, q, up, vp)
     elif mode == "v":
-        P = _triangulate_row(camera, projector, T_cam_proj, q, vp, up)
+        P = _triangulate_surface(
+            camera, projector, T_cam_proj, q, vp, up, axis=1, iterations=fr.TRIANGULATE_ITERATIONS
+        )
     else:
         raise ValueError(f"unknown mode {mode!r} (uv, u, v)")
     ok = np.all(np.isfinite(P), axis=1)
@@ -942,37 +965,6 @@ def reconstruct(
         corr.modulation[corr.mask][ok],
         {"mode": mode, "method": method if mode == "uv" else "plane", "image_size": (W, H)},
     )
-
-
-def _triangulate_row(
-    camera: CameraModel,
-    projector: CameraModel,
-    T_cam_proj: ArrayLike,
-    q: Array,
-    v_p: Array,
-    u_hint: Array,
-    iterations: int = fr.TRIANGULATE_ITERATIONS,
-) -> Array:
-    """Camera ray ∩ the projector's surface of constant ``v_p`` (see triangulate_column)."""
-    T = np.asarray(T_cam_proj, dtype=np.float64)
-    R, c = T[:3, :3], T[:3, 3]
-    d = camera.rays(q)
-    u = np.where(np.isfinite(u_hint), u_hint, projector.cx)
-    Tpc = invert(T)
-    P = np.full((len(q), 3), np.nan)
-    n_it = 1 if not np.any(projector.dist) and projector.skew == 0 else max(1, iterations)
-    for _ in range(n_it):
-        x0 = _proj_normalized(projector, np.stack([u, v_p], axis=1))
-        x1 = _proj_normalized(projector, np.stack([u + 1.0, v_p], axis=1))
-        r1 = np.concatenate([x0, np.ones((len(q), 1))], axis=1) @ R.T
-        r2 = np.concatenate([x1 - x0, np.zeros((len(q), 1))], axis=1) @ R.T
-        n = np.cross(r1, r2)
-        with np.errstate(invalid="ignore", divide="ignore"):
-            s = (n @ c) / np.sum(n * d, axis=1)
-        P = s[:, None] * d
-        u_new = projector.project(apply(Tpc, P))[:, 0]
-        u = np.where(np.isfinite(u_new), u_new, u)
-    return np.asarray(P)
 
 
 def write_ply(path: str | Path, points: ArrayLike, values: ArrayLike | None = None) -> Path:
