@@ -27,7 +27,7 @@ from boresim.calib import groove as G
 from boresim.dataset import open_dataset
 from boresim.render.pipeline import render_dataset
 from boresim.render.probe import sheet_planes_probe, working_distance_mm
-from boresim.scene import Scene, load_scene, scene_from_dict, scene_to_dict
+from boresim.scene import Scene, load_scene, scene_from_dict, scene_to_dict, with_image_scale
 
 PRESET = Path(__file__).resolve().parents[2] / "scenes" / "seed1_cylinder.toml"
 TILT_DEG = 0.5
@@ -48,17 +48,9 @@ STEPS_Z_MM = 45.0  # middle of section 1
 def cylinder_scene(tilt_deg: float, stations: list[tuple[float, float]]) -> Scene:
     """The reduced cylinder at 1/4 scale (348×260, intrinsics scaled about the pixel
     centres), 0.4 mm sheet at 2.5 mW, 16 spp (as test_stripe_measure)."""
-    s = 0.25
-    sc = load_scene(PRESET)
-    cam = sc.camera
-    d = scene_to_dict(sc)
+    d = scene_to_dict(with_image_scale(load_scene(PRESET), 0.25))  # 348x260
     d["name"] = f"mirror_tilt_{tilt_deg:g}"
     d["camera"].update(
-        image_size=[348, 260],
-        fx_px=cam.fx_px * s,
-        fy_px=cam.fy_px * s,
-        cx_px=(cam.cx_px + 0.5) * s - 0.5,
-        cy_px=(cam.cy_px + 0.5) * s - 0.5,
         exposure_s=0.01,
         f_number=8.0,
     )

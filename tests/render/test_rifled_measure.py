@@ -16,7 +16,7 @@ from boresim.calib import bore as B
 from boresim.calib import groove as G
 from boresim.dataset import open_dataset
 from boresim.render.pipeline import render_dataset
-from boresim.scene import Scene, load_scene, scene_from_dict, scene_to_dict
+from boresim.scene import Scene, load_scene, scene_from_dict, scene_to_dict, with_image_scale
 
 PRESET = Path(__file__).resolve().parents[2] / "scenes" / "rifled_bore_scan.toml"
 
@@ -26,17 +26,9 @@ def small_rifled_scene() -> Scene:
     of full well, measured); bore cut to 60 mm (wear profile kept, truncated), the pit kept
     at z = 40 mm, 10° (under the stripe of station 25 mm, roll 0), the scratch moved to
     z = 30 mm (station 15 mm, roll 90) and the crack to 190° (no stripe covers it)."""
-    s = 0.25
-    sc = load_scene(PRESET)
-    cam = sc.camera
-    d = scene_to_dict(sc)
+    d = scene_to_dict(with_image_scale(load_scene(PRESET), 0.25))  # 348x260
     d["name"] = "rifled_bore_small"
     d["camera"].update(
-        image_size=[348, 260],
-        fx_px=cam.fx_px * s,
-        fy_px=cam.fy_px * s,
-        cx_px=(cam.cx_px + 0.5) * s - 0.5,
-        cy_px=(cam.cy_px + 0.5) * s - 0.5,
         exposure_s=120e-6,
     )
     d["laser"].update(thickness_mm=0.2)

@@ -13,7 +13,7 @@ from boresim.calib import groove as G
 from boresim.calib import laser_tolerances as tol
 from boresim.dataset import open_dataset
 from boresim.render.pipeline import render_dataset
-from boresim.scene import Scene, load_scene, scene_from_dict, scene_to_dict
+from boresim.scene import Scene, load_scene, scene_from_dict, scene_to_dict, with_image_scale
 
 PRESET = Path(__file__).resolve().parents[2] / "scenes" / "seed1_cylinder.toml"
 
@@ -21,17 +21,9 @@ PRESET = Path(__file__).resolve().parents[2] / "scenes" / "seed1_cylinder.toml"
 def small_cylinder_scene(stations: list[tuple[float, float]], spp: int = 16) -> Scene:
     """seed1_cylinder at 1/4 scale (348×260, intrinsics scaled about the pixel centres),
     a 0.4 mm sheet (σ ≈ 1 px here) at 2.5 mW (peak ≈ 75 % of full scale, no clipping)."""
-    s = 0.25
-    sc = load_scene(PRESET)
-    cam = sc.camera
-    d = scene_to_dict(sc)
+    d = scene_to_dict(with_image_scale(load_scene(PRESET), 0.25))  # 348x260
     d["name"] = "seed1_cylinder_small"
     d["camera"].update(
-        image_size=[348, 260],
-        fx_px=cam.fx_px * s,
-        fy_px=cam.fy_px * s,
-        cx_px=(cam.cx_px + 0.5) * s - 0.5,
-        cy_px=(cam.cy_px + 0.5) * s - 0.5,
         # the photon level this test was sized for (the preset itself uses 35 µs at f/11)
         exposure_s=0.01,
         f_number=8.0,
