@@ -110,44 +110,18 @@ def test_cli_render(tmp_path, variant):
     save_scene(scene, path)
     out = tmp_path / "ds"
     env = {**os.environ, "BORESIM_VARIANT": variant}
-    r = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "boresim.cli",
-            "render",
-            str(path),
-            "-o",
-            str(out),
-            "--set",
-            "render.spp=1",
-        ],
-        capture_output=True,
-        text=True,
-        env=env,
-        check=False,
-    )
+    argv = [sys.executable, "-m", "boresim.cli", "render", str(path), "-o", str(out)]
+    argv += ["--set", "render.spp=1"]
+
+    def render() -> subprocess.CompletedProcess[str]:
+        return subprocess.run(argv, capture_output=True, text=True, env=env, check=False)
+
+    r = render()
     assert r.returncode == 0, r.stderr
     assert "1 frames rendered" in r.stdout
     header = json.loads((out / "dataset.json").read_text())
     assert header["scene"]["render"]["spp"] == 1
-    r2 = subprocess.run(
-        [
-            sys.executable,
-            "-m",
-            "boresim.cli",
-            "render",
-            str(path),
-            "-o",
-            str(out),
-            "--set",
-            "render.spp=1",
-        ],
-        capture_output=True,
-        text=True,
-        env=env,
-        check=False,
-    )
+    r2 = render()
     assert "0 frames rendered, 1 already complete" in r2.stdout
 
 

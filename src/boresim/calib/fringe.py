@@ -48,6 +48,7 @@ from typing import Any, Literal, Protocol
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from boresim.calib.failure import Failure
 from boresim.camera import CameraModel
 from boresim.transforms import apply, apply_dir, invert
 
@@ -572,15 +573,8 @@ class AxisMap:
     info: dict[str, Any] = field(default_factory=dict)
 
 
-@dataclass
-class FringeFailure:
+class FringeFailure(Failure):
     """A decode that could not be done (falsy; ``reason`` in one line)."""
-
-    reason: str
-    info: dict[str, Any] = field(default_factory=dict)
-
-    def __bool__(self) -> bool:
-        return False
 
 
 def unwrap_gray(

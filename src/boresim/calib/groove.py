@@ -39,6 +39,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from boresim.calib import laser_tolerances as tol
+from boresim.calib.failure import Failure
 from boresim.calib.lightplane import Plane
 from boresim.camera import CameraModel
 from boresim.transforms import apply
@@ -47,15 +48,8 @@ Array = NDArray[np.float64]
 log = logging.getLogger(__name__)
 
 
-@dataclass
-class GrooveFailure:
+class GrooveFailure(Failure):
     """A groove / wear step that could not be done. Falsy; ``reason`` says why."""
-
-    reason: str
-    info: dict[str, Any] = field(default_factory=dict)
-
-    def __bool__(self) -> bool:
-        return False
 
 
 # --------------------------------------------------------------------------- noise floor

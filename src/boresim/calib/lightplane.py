@@ -36,6 +36,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from boresim.calib import laser_tolerances as tol
+from boresim.calib.failure import Failure
 from boresim.camera import CameraModel, undistort_normalized
 from boresim.transforms import apply, invert
 
@@ -162,15 +163,8 @@ class PlaneFit:
         return float(math.sqrt(self.covariance[2, 2]))
 
 
-@dataclass
-class LightPlaneFailure:
+class LightPlaneFailure(Failure):
     """A light-plane step that could not be done. Falsy; ``reason`` says why in one line."""
-
-    reason: str
-    info: dict[str, Any] = field(default_factory=dict)
-
-    def __bool__(self) -> bool:
-        return False
 
 
 def fit_plane(points: ArrayLike) -> PlaneFit | LightPlaneFailure:
