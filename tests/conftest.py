@@ -13,3 +13,16 @@ SCENES = REPO / "scenes"
 @pytest.fixture(scope="session")
 def scenes_dir() -> Path:
     return SCENES
+
+
+@pytest.fixture(scope="session")
+def variant() -> str:
+    """The Mitsuba variant the renders use (skip only if no Mitsuba variant runs)."""
+    from boresim.render.variant import choose_variant, set_variant
+
+    try:
+        v = choose_variant()
+    except RuntimeError as err:
+        pytest.skip(f"no Mitsuba variant runs here: {err}")
+    set_variant(v)
+    return v

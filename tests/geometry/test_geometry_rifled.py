@@ -199,3 +199,43 @@ def test_left_hand_twist(tmp_path):
         assert radial_radius(mesh, [z], [c])[0] == pytest.approx(r + 0.5, abs=0.02)
         assert radial_radius(mesh, [z], [c + math.pi / 6])[0] == pytest.approx(r, abs=0.02)
     assert mesh.is_watertight
+
+
+def test_defect_footprint_matches_the_cad_cut(built):
+    """``in_defect_footprint`` (the stripe truth's defect test) against the exported mesh:
+    inside the footprint the radial ray meets the defect's floor, outside the plain wall."""
+    from boresim.geometry.analytic import (
+        defect_floor_radius_mm,
+        in_defect_footprint,
+        rifled_surface_radius_mm,
+    )
+
+    bore, mesh, _ = built
+    rng = np.random.default_rng(3)
+    for d in bore.defects:
+        th0 = math.radians(d.azimuth_deg)
+        size = d.diameter_mm if isinstance(d, Pit) else max(d.length_mm, d.width_mm)
+        dz = rng.uniform(-0.8 * size, 0.8 * size, 4000)
+        da = rng.uniform(-0.8 * size, 0.8 * size, 4000)
+        z, th = d.z_mm + dz, th0 + da / R
+        p = np.stack([R * np.cos(th), R * np.sin(th), z], 1)
+        inside = in_defect_footprint(d, p)
+        # points within 0.03 mm of the footprint's edge are left out (tessellation, and the
+        # radial ray leaving the prism's wall at a slant)
+        shifted = [
+            in_defect_footprint(d, p + e) for e in 0.03 * np.array([[0, 0, 1], [0, 0, -1]])
+        ] + [
+            in_defect_footprint(d, np.stack([R * np.cos(th + s), R * np.sin(th + s), z], 1))
+            for s in (0.03 / R, -0.03 / R)
+        ]
+        clear = np.all([x == inside for x in shifted], axis=0)
+        plain0 = rifled_surface_radius_mm(bore, z, th)
+        for s in (0.03 / R, -0.03 / R):  # and away from the grooves' edges
+            clear &= np.abs(rifled_surface_radius_mm(bore, z, th + s) - plain0) < 1e-9
+        assert inside[clear].sum() > 5 and (~inside[clear]).sum() > 100, d.id
+        r = radial_radius(mesh, z[clear], th[clear])
+        floor = defect_floor_radius_mm(bore, d)
+        assert floor == pytest.approx(R + d.depth_mm)
+        plain = rifled_surface_radius_mm(bore, z[clear], th[clear])
+        want = np.where(inside[clear], np.maximum(plain, floor), plain)
+        assert np.abs(r - want).max() < DEPTH_TOL_MM, d.id

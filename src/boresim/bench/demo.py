@@ -102,7 +102,47 @@ def _render(ctx: DemoContext, scene: Scene, name: str, geometry: Any = None) -> 
         report.variant,
     )
     ctx.results.setdefault("variant", report.variant)
+    from boresim.check import check_dataset
+
+    ctx.results.setdefault("checks", {})[name] = check_dataset(out)
     return out
+
+
+#: The figures the demo's check table shows, per frame kind.
+CHECK_FIGURES = {
+    "checkerboard": ("corner_bias_px", "corner_rms_px"),
+    "stripe": ("truth_dark", "light_untrue", "stripe_bias_px"),
+    "light_plane": ("dot_bias_px", "crossing_dark"),
+}
+
+
+def step_check(ctx: DemoContext) -> Section:
+    """``boresim check`` on every dataset the demo rendered: truth against image."""
+    rows = []
+    for name, rep in ctx.results.get("checks", {}).items():
+        for kind in rep.kinds():
+            figs = [f"{fig} {rep.worst(kind, fig):.4g}" for fig in CHECK_FIGURES.get(kind, ())]
+            rows.append(
+                [
+                    name,
+                    kind,
+                    str(len(rep.of_kind(kind))),
+                    ", ".join(figs),
+                    "ok" if all(f.ok for f in rep.of_kind(kind)) else "FAILED",
+                ]
+            )
+    notes = [
+        f"{name}: {line}"
+        for name, rep in ctx.results.get("checks", {}).items()
+        for line in rep.failures[:5]
+    ]
+    notes.append("worst frame of each figure; thresholds in docs/check.md")
+    return Section(
+        "Truth against image (boresim check)",
+        ["dataset", "frames", "n", "worst figures", "verdict"],
+        rows,
+        notes,
+    )
 
 
 def step_camera(ctx: DemoContext) -> Section:
@@ -314,6 +354,7 @@ STEPS: list[Callable[[DemoContext], Section]] = [
     step_camera,
     step_light_plane,
     step_laser,
+    step_check,
 ]
 
 

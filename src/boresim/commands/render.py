@@ -16,6 +16,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="do not build CAD geometry (checkerboards use built-in exact meshes)",
     )
+    p.add_argument(
+        "--no-check",
+        action="store_true",
+        help="skip `boresim check` on the finished dataset (truth against image)",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -54,4 +59,15 @@ def run(args: argparse.Namespace) -> int:
         f"{args.out}: {len(report.rendered)} frames rendered, {len(report.skipped)} already "
         f"complete (variant {report.variant})"
     )
+    if args.no_check:
+        return 0
+    from boresim.check import check_dataset
+
+    checked = check_dataset(args.out)
+    print(checked.summary())
+    if not checked.ok:
+        raise StageFailure(
+            f"the truth of {len(checked.failures)} frame figure(s) disagrees with the images; "
+            f"`boresim check {args.out}` lists them"
+        )
     return 0

@@ -273,6 +273,32 @@ def defect_footprint(defect: Defect) -> tuple[float, float, float]:
     return defect.length_mm, defect.width_mm, math.radians(defect.angle_deg)
 
 
+def defect_floor_radius_mm(bore: RifledBore, defect: Defect) -> float:
+    """Radius (mm) of a defect's floor: the wall radius at its centre plus its depth."""
+    z, th = defect_frame(defect)
+    return float(rifled_surface_radius_mm(bore, z, th)) + defect.depth_mm
+
+
+def in_defect_footprint(defect: Defect, p_bore_mm: ArrayLike) -> NDArray[np.bool_]:
+    """(N,) bool: points (bore frame) inside a defect's prism, whatever their radius.
+
+    The prism's walls are parallel to the radial direction at the defect centre (see
+    :func:`defect_removed_volume_mm3`), so the test is on the tangential and axial offsets
+    from the centre: a disc for a pit, a rectangle turned by ``angle_deg`` otherwise.
+    """
+    p = np.asarray(p_bore_mm, dtype=np.float64).reshape(-1, 3)
+    z, th = defect_frame(defect)
+    u = -p[:, 0] * math.sin(th) + p[:, 1] * math.cos(th)  # along e_t
+    v = p[:, 2] - z
+    radial = p[:, 0] * math.cos(th) + p[:, 1] * math.sin(th) > 0
+    length, width, ang = defect_footprint(defect)
+    if isinstance(defect, Pit):
+        return np.asarray(radial & (u * u + v * v <= (0.5 * defect.diameter_mm) ** 2))
+    a = v * math.cos(ang) + u * math.sin(ang)
+    b = -v * math.sin(ang) + u * math.cos(ang)
+    return np.asarray(radial & (np.abs(a) <= 0.5 * length) & (np.abs(b) <= 0.5 * width))
+
+
 def defect_removed_volume_mm3(defect: Defect, surface_radius_mm: float) -> float:
     """Material (mm³) a defect removes from a wall of radius ``surface_radius_mm``.
 

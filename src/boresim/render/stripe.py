@@ -27,20 +27,24 @@ Surface
 The part is rendered as an exact heightfield mesh of the analytic bore surface
 (:func:`bore_mesh`, built from :mod:`boresim.geometry.analytic`) cropped to what the camera
 sees, with feature edges on grid lines (radial step walls are exact) and a chord error
-bounded by ``scene.mesh.tolerance_mm``; a ``geometry`` with ``meshes["part"]`` (bore frame)
+bounded by :func:`builtin_mesh_tolerance_mm`; a ``geometry`` with ``meshes["part"]`` (bore frame)
 may be given instead. The wall is diffuse (``albedo``).
 
 Truth (DESIGN.md §5, analytic, never from the render): per image column ``u`` the point
 where the exact sheet plane meets the exact surface ``r = R + depth(z, θ)`` and projects to
 column ``u`` (``stripe_px``), NaN where the point lies outside the mirror apertures, outside
 the fan, outside the image or in shadow (shadows are tested against the rendered mesh).
-Defects of a rifled bore (pits, scratches, cracks) are not in the truth surface.
+Defects of a rifled bore (pits, scratches, cracks) are in the truth when the rendered mesh
+has them (the CAD mesh, ``meta["truth_defects"]``): inside a defect's footprint the
+centreline lies on the defect's floor. The built-in mesh has no defects, and nor has the
+truth that goes with it.
 """
 
 from __future__ import annotations
 
 import logging
 import math
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -48,6 +52,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boresim.camera import CameraModel
+from boresim.geom import clip_halfspace
 from boresim.render import probe as P
 from boresim.render.camera import render_pixels
 from boresim.render.frames import FrameSpec, RenderedFrame
@@ -64,6 +69,9 @@ TEXELS_PER_SIGMA = 3.0
 MAX_TEXTURE = 16384
 #: Angular samples of the truth curve per image column (before refinement by bisection).
 CURVE_SAMPLES_PER_COLUMN = 4
+#: Largest stripe shift (px) the built-in mesh's chord sag may cause (see
+#: :func:`builtin_mesh_tolerance_mm`).
+MESH_SAG_PX = 0.005
 #: Offset (mm) of shadow rays from the surface.
 SHADOW_EPS_MM = 0.02
 #: Second render pass over the stripe band (docs/rendering.md, "Speed"): samples per
@@ -377,6 +385,55 @@ def _curve_points(
     return p, ok
 
 
+Curve = Callable[[Array], tuple[Array, NDArray[np.bool_]]]
+
+
+def _surface_curves(
+    part: Any, plane: P.Plane, R: float, defects: bool
+) -> list[tuple[Curve, float]]:
+    """The sheet's curves on every surface of the part, with their depth below R.
+
+    Each curve maps azimuths θ to points of the sheet on one cylinder and whether the exact
+    surface is there: one per depth level and, with ``defects``, one per defect floor (the
+    wall inside a defect's footprint is cut away down to its floor).
+    """
+    cuts = list(part.defects) if defects and isinstance(part, RifledBore) else []
+    if cuts:
+        from boresim.geometry.analytic import defect_floor_radius_mm, in_defect_footprint
+
+    def level_curve(level: float) -> Curve:
+        def curve(th: Array) -> tuple[Array, NDArray[np.bool_]]:
+            p, ok = _curve_points(part, plane, th, level, R)
+            for d in cuts:
+                r = np.hypot(p[:, 0], p[:, 1])
+                ok &= ~(in_defect_footprint(d, p) & (r < defect_floor_radius_mm(part, d)))
+            return p, ok
+
+        return curve
+
+    def floor_curve(defect: Any, r_floor: float) -> Curve:
+        def curve(th: Array) -> tuple[Array, NDArray[np.bool_]]:
+            p = _cylinder_points(plane, th, r_floor)
+            ok = in_defect_footprint(defect, p) & (p[:, 2] >= 0) & (p[:, 2] <= part.length_mm)
+            ok &= surface_radius_mm(part, p[:, 2], th) < r_floor
+            return p, ok
+
+        return curve
+
+    out: list[tuple[Curve, float]] = [(level_curve(lv), lv) for lv in _depth_levels(part)]
+    for d in cuts:
+        rf = defect_floor_radius_mm(part, d)
+        out.append((floor_curve(d, rf), rf - R))
+    return out
+
+
+def _cylinder_points(plane: P.Plane, theta: Array, r: float) -> Array:
+    """Points (bore frame) of the plane ∩ the cylinder of radius ``r`` at azimuths θ."""
+    n, d = plane.n, plane.d
+    z = (d - r * (n[0] * np.cos(theta) + n[1] * np.sin(theta))) / n[2]
+    return np.stack([r * np.cos(theta), r * np.sin(theta), z], -1)
+
+
 def _occluded(mesh: Any, p: Array, targets: Array) -> NDArray[np.bool_]:
     """(N,) bool: the segment p → target hits the mesh (bore frame)."""
     if mesh is None or len(p) == 0:
@@ -397,8 +454,12 @@ def stripe_truth(
     scene: Scene,
     optics: StationOptics,
     mesh: Any = None,
+    defects: bool = False,
 ) -> dict[str, NDArray[Any]]:
     """Analytic stripe centreline per image column (see the module docstring).
+
+    ``defects``: the surface has the rifled bore's defects cut into it (the CAD mesh has,
+    the built-in mesh has not), so the centreline drops to each defect's floor.
 
     Returns
     -------
@@ -438,8 +499,8 @@ def stripe_truth(
         return q, ok
 
     for s, plane in enumerate(optics.planes_bore):
-        for level in _depth_levels(part):
-            p_b, ok = _curve_points(part, plane, theta, level, R)
+        for curve, level in _surface_curves(part, plane, R, defects):
+            p_b, ok = curve(theta)
             q, ok = valid(p_b, ok)
             u = q[:, 0]
             # column crossings between consecutive valid samples
@@ -459,13 +520,13 @@ def stripe_truth(
             inc = u[seg + 1] > u[seg]
             for _ in range(50):  # bisection on θ: u(θ) = col
                 tm = 0.5 * (ta + tb)
-                pm, _ = _curve_points(part, plane, tm, level, R)
+                pm, _ = curve(tm)
                 um = model.project(apply(T_cam_bore, pm))[:, 0]
                 below = (um < col) == inc
                 ta = np.where(below, tm, ta)
                 tb = np.where(below, tb, tm)
             tm = 0.5 * (ta + tb)
-            pm, okm = _curve_points(part, plane, tm, level, R)
+            pm, okm = curve(tm)
             qm, okm = valid(pm, okm)
             for j in np.nonzero(okm)[0]:
                 c = int(col[j])
@@ -531,6 +592,22 @@ def camera_coverage(probe: Probe, camera: Any) -> NDArray[np.float32]:
     return hit
 
 
+def builtin_mesh_tolerance_mm(scene: Scene) -> float:
+    """Chord error of the built-in wall mesh: ``scene.mesh.tolerance_mm``, or less where the
+    camera would see the chords' sag.
+
+    A chord sags towards the axis by up to the tolerance, on average by 2/3 of it, and a
+    radial offset δ moves the stripe along the axis by δ·tan 45° (DESIGN geometry): at the
+    seed-1 magnification (25 px/mm) a 0.002 mm tolerance biased the stripe by +0.028 px
+    against the exact-surface truth. The mesh is kept to :data:`MESH_SAG_PX` of stripe
+    shift at the camera's magnification on the wall.
+    """
+    assert scene.part is not None and scene.probe is not None
+    R = nominal_radius_mm(scene.part)
+    px_per_mm = max(scene.camera.fx_px, scene.camera.fy_px) / (scene.probe.camera_mirror.z_mm + R)
+    return float(min(scene.mesh.tolerance_mm, MESH_SAG_PX / px_per_mm))
+
+
 def _check_probe_in_bore(part: Any, probe: Probe, Tb: Array) -> None:
     pts = {
         "camera": np.zeros(3),
@@ -562,7 +639,8 @@ class StripeSource:
         :data:`BAND_HALF_WIDTH_PX` of the truth centreline, dilated by that much); the rest
         of the image (indirect light only) keeps ``spp``. None or ≤ ``spp``: one pass.
     max_depth : path depth (2 = direct light only); None: ``scene.render.max_depth``.
-    mesh_tolerance_mm : chord error of the built-in mesh; None: ``scene.mesh.tolerance_mm``.
+    mesh_tolerance_mm : chord error of the built-in mesh; None:
+        :func:`builtin_mesh_tolerance_mm`.
     """
 
     geometry: Any = None
@@ -610,16 +688,21 @@ class StripeSource:
             raise RenderError("stripe frames need probe stations (trajectory.probe_poses/scan)")
         return out
 
+    @property
+    def has_cad_mesh(self) -> bool:
+        """Whether frames render the given geometry's part mesh (defects included)."""
+        return self.geometry is not None and "part" in getattr(self.geometry, "meshes", {})
+
     def part_mesh(self, scene: Scene, T_bore_probe: Array) -> Any:
         """The part mesh (trimesh, bore frame) for one station."""
         import trimesh
 
-        if self.geometry is not None and "part" in getattr(self.geometry, "meshes", {}):
+        if self.has_cad_mesh:
             return self.geometry.meshes["part"]
         assert scene.part is not None and scene.probe is not None
         R = nominal_radius_mm(scene.part)
         zr, tr = _view_window(scene.probe, scene.camera.model(), T_bore_probe, R)
-        tol = self.mesh_tolerance_mm or scene.mesh.tolerance_mm
+        tol = self.mesh_tolerance_mm or builtin_mesh_tolerance_mm(scene)
         V, F = bore_mesh(scene.part, zr, tr, tol)
         return trimesh.Trimesh(V, F, process=False)
 
@@ -633,7 +716,7 @@ class StripeSource:
         _check_probe_in_bore(part, probe, Tb)
         optics = station_optics(probe, laser, part, Tb)
         mesh = self.part_mesh(scene, Tb)
-        truth = stripe_truth(scene, optics, mesh)
+        truth = stripe_truth(scene, optics, mesh, defects=self.has_cad_mesh)
         n_pts = int(np.isfinite(truth["stripe_px"][..., 1]).sum())
         if n_pts == 0:
             raise RenderError(
@@ -689,6 +772,7 @@ class StripeSource:
             "band_spp": band_spp if n_band else None,
             "band_pixels": n_band,
             "stripe_points": n_pts,
+            "truth_defects": self.has_cad_mesh,
         }
         return RenderedFrame(photons=photons.astype(np.float32), truth=truth, meta=meta)
 
@@ -708,16 +792,14 @@ class StripeSource:
 
         assert scene.probe is not None
         Tb = optics.T_bore_probe
-        # Geometry behind a mirror can be seen/lit only through the virtual part of a ray:
-        # keep the triangles wholly in front of both mirrors (method of images). Triangles
-        # straddling a mirror plane are dropped; the planes meet the wall outside the view.
+        # Geometry behind a mirror can be seen/lit only through the virtual part of a ray
+        # (method of images): clip the mesh to the half-space in front of both mirrors.
+        # Triangles the planes cross are cut, not dropped: a CAD tessellation has triangles
+        # as long as the part, and dropping those removed whole strips of the lit wall.
         V = np.asarray(mesh.vertices, np.float64)
         F = np.asarray(mesh.faces, np.int64)
-        keep = np.ones(len(F), dtype=bool)
         for m in (P.camera_mirror(scene.probe), P.laser_mirror(scene.probe)):
-            side = (V - apply(Tb, m.point[None])[0]) @ (Tb[:3, :3] @ m.normal) > 0
-            keep &= side[F].all(axis=1)
-        F = F[keep]
+            V, F = clip_halfspace(V, F, Tb[:3, :3] @ m.normal, apply(Tb, m.point[None])[0])
         flip = np.diag([-1.0, -1.0, 1.0, 1.0])
         bitmap = mi.Bitmap(np.ascontiguousarray(tex.data[..., None]))
         max_depth = self.max_depth if self.max_depth is not None else scene.render.max_depth

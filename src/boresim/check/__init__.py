@@ -1,0 +1,199 @@
+"""``boresim check``: does every frame's truth agree with its image?
+
+An independent consistency check of a dataset, rendered or imported. It reads only files on
+disk (the dataset's images, metadata and truth) and, per frame kind, compares what the image
+shows with what the truth says, by methods that share no code with the renderer or with the
+calibration modules' detectors:
+
+- files: every image decodes, has the camera's size and no value above its bit depth; every
+  truth file loads, its arrays have the documented shapes, masked values are finite;
+- ``checkerboard``: a saddle-point fit around each truth corner (:mod:`.corners`);
+- ``stripe``: light where the truth centreline is, truth where the light is, and the
+  stripe's centroid across the line against the truth (:mod:`.stripe`);
+- ``light_plane``: the step target's dots at their truth positions, the sheet lit where the
+  truth says it crosses each row (:mod:`.lightplane`);
+- ``fringe``: phase decoded from the pattern images against the truth projector
+  coordinates, in units of the noise (:mod:`.fringe`).
+
+Each check gives :class:`Figure` values with their thresholds (:mod:`.thresholds`); a
+dataset passes when every figure is within its threshold.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from boresim.check.thresholds import THRESHOLDS
+
+log = logging.getLogger(__name__)
+
+
+@dataclass(frozen=True)
+class Figure:
+    """One measured figure of one frame against its threshold.
+
+    ``value`` is compared as ``abs(value) <= threshold`` (``ok``); NaN (nothing to measure)
+    passes, and the frame's ``note`` says why.
+    """
+
+    name: str
+    value: float
+    threshold: float
+    unit: str = ""
+    label: str = ""  # what a table shows when a frame has the figure more than once
+
+    @property
+    def title(self) -> str:
+        return self.label or self.name
+
+    @property
+    def ok(self) -> bool:
+        return not abs(self.value) > self.threshold  # NaN passes (nothing measured)
+
+
+@dataclass
+class FrameCheck:
+    """The figures of one frame (or one file problem)."""
+
+    frame_id: str
+    kind: str
+    figures: list[Figure] = field(default_factory=list)
+    problems: list[str] = field(default_factory=list)
+    note: str = ""
+
+    @property
+    def ok(self) -> bool:
+        return not self.problems and all(f.ok for f in self.figures)
+
+    def add(self, name: str, value: float, unit: str = "", label: str = "") -> None:
+        self.figures.append(Figure(name, float(value), THRESHOLDS[name], unit, label))
+
+
+@dataclass
+class CheckReport:
+    """Everything :func:`check_dataset` found."""
+
+    root: Path
+    frames: list[FrameCheck] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        return all(f.ok for f in self.frames)
+
+    @property
+    def failures(self) -> list[str]:
+        """One line per figure past its threshold or file problem, naming the frame."""
+        out = []
+        for fc in self.frames:
+            out += [f"{fc.frame_id}: {p}" for p in fc.problems]
+            out += [
+                f"{fc.frame_id}: {f.title} = {f.value:.4g}{f.unit} (threshold {f.threshold:g})"
+                for f in fc.figures
+                if not f.ok
+            ]
+        return out
+
+    def kinds(self) -> list[str]:
+        return sorted({f.kind for f in self.frames})
+
+    def of_kind(self, kind: str) -> list[FrameCheck]:
+        return [f for f in self.frames if f.kind == kind]
+
+    def worst(self, kind: str, name: str) -> float:
+        """The largest |value| of figure ``name`` over the frames of ``kind`` (NaN if none)."""
+        vals = [abs(g.value) for f in self.of_kind(kind) for g in f.figures if g.title == name]
+        vals = [v for v in vals if not math.isnan(v)]
+        return max(vals) if vals else math.nan
+
+    def summary(self) -> str:
+        """One line: frames checked per kind, the verdict and the first failure."""
+        n = {k: len(self.of_kind(k)) for k in self.kinds()}
+        parts = ", ".join(f"{v} {k}" for k, v in n.items())
+        fails = self.failures
+        if not fails:
+            return f"check: ok ({parts})"
+        more = f" (+{len(fails) - 1} more)" if len(fails) > 1 else ""
+        return f"check: FAILED ({parts}): {fails[0]}{more}"
+
+    def to_json(self) -> dict[str, Any]:
+        return {
+            "dataset": str(self.root),
+            "ok": self.ok,
+            "frames": [
+                {
+                    "id": f.frame_id,
+                    "kind": f.kind,
+                    "ok": f.ok,
+                    "problems": f.problems,
+                    "note": f.note,
+                    "figures": {
+                        g.title: {
+                            "value": None if math.isnan(g.value) else g.value,
+                            "threshold": g.threshold,
+                            "unit": g.unit,
+                            "ok": g.ok,
+                        }
+                        for g in f.figures
+                    },
+                }
+                for f in self.frames
+            ],
+        }
+
+
+#: ``progress(done, total, frame_id)``.
+Progress = Callable[[int, int, str], None]
+
+
+def check_dataset(root: str | Path, progress: Progress | None = None) -> CheckReport:
+    """Check every frame of the dataset in ``root`` (see the module docstring).
+
+    Raises :class:`boresim.dataset.DatasetError` when ``root`` is not a dataset at all; a
+    damaged frame is a problem of that frame, and the check goes on with the others.
+    """
+    from boresim.check import files
+    from boresim.check.corners import check_checkerboard
+    from boresim.check.fringe import check_fringe_sets
+    from boresim.check.lightplane import check_light_plane
+    from boresim.check.stripe import check_stripe
+
+    ds = files.open_for_check(root)
+    report = CheckReport(Path(root))
+    per_frame: dict[str, Callable[..., None]] = {
+        "checkerboard": check_checkerboard,
+        "stripe": check_stripe,
+        "light_plane": check_light_plane,
+    }
+    fringe: list[tuple[FrameCheck, files.Loaded]] = []
+    total = len(ds.frames)
+    for n, frame in enumerate(ds.frames, start=1):
+        fc = FrameCheck(str(frame.get("id", f"#{n}")), str(frame.get("kind", "?")))
+        report.frames.append(fc)
+        loaded = files.load_frame(ds, frame, fc)
+        if loaded is not None:
+            fn = per_frame.get(fc.kind)
+            if fn is not None:
+                fn(loaded, fc)
+            elif fc.kind == "fringe":
+                fringe.append((fc, loaded))
+            else:
+                fc.note = "files only"
+        if progress:
+            progress(n, total, fc.frame_id)
+    if fringe:
+        check_fringe_sets(fringe)
+    return report
+
+
+def figure_names(frames: Iterable[FrameCheck]) -> list[str]:
+    """Figure titles in first-seen order."""
+    seen: dict[str, None] = {}
+    for f in frames:
+        for g in f.figures:
+            seen.setdefault(g.title, None)
+    return list(seen)

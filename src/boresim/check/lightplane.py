@@ -1,0 +1,108 @@
+"""Light-plane frames (the step target): dark dots at their truth positions, and light where
+the truth says the sheet crosses each row.
+
+- Dots: in a window of radius :data:`DOT_WINDOW` × the dot spacing around each truth point
+  (re-centred on the estimate twice), the centroid of the darkness ``face − I`` over the
+  pixels darker than half-way (:data:`DOT_CORE`) from the face level (the window's median)
+  to the darkest pixel. Dots whose window meets the sheet's row are skipped.
+- Crossings: in the truth crossing's column, the peak above the face level within
+  :data:`CROSSING_ROWS` rows of the truth must exceed 6 noise std (the face's MAD).
+  Crossings on a dot (within its radius, measured from the image, + 1.5 px) are dim by
+  design, and skipped.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import TYPE_CHECKING
+
+import numpy as np
+from numpy.typing import NDArray
+
+if TYPE_CHECKING:
+    from boresim.check import FrameCheck
+    from boresim.check.files import Loaded
+
+#: Window radius as a fraction of the spacing of the points along a row.
+DOT_WINDOW = 0.35
+#: Pixels darker than this fraction of the dot's depth below the face weigh in its centroid
+#: (the dot's core: the face's render and sensor noise stays out).
+DOT_CORE = 0.5
+#: Rows around a truth crossing searched for the sheet's light.
+CROSSING_ROWS = 3
+
+
+def _dot_centroid(
+    img: NDArray[np.float64], p: NDArray[np.float64], rad: float
+) -> tuple[NDArray[np.float64], int]:
+    """The dot's darkness centroid near ``p`` and its core's pixel count."""
+    h, w = img.shape
+    c = p.copy()
+    area = 0
+    for _ in range(3):
+        u0, v0 = round(c[0]), round(c[1])
+        k = math.ceil(rad) + 1
+        if not (k <= u0 < w - k and k <= v0 < h - k):
+            return np.full(2, np.nan), 0
+        ys, xs = np.mgrid[v0 - k : v0 + k + 1, u0 - k : u0 + k + 1]
+        inside = (xs - c[0]) ** 2 + (ys - c[1]) ** 2 <= rad**2
+        patch = img[v0 - k : v0 + k + 1, u0 - k : u0 + k + 1]
+        face = float(np.median(patch[inside]))
+        dark = face - patch
+        depth = float(dark[inside].max())
+        if depth <= 0:
+            return np.full(2, np.nan), 0
+        core = inside & (dark > DOT_CORE * depth)
+        wt = np.where(core, dark, 0.0)
+        c = np.array([(wt * xs).sum(), (wt * ys).sum()]) / wt.sum()
+        area = int(core.sum())
+    return c, area
+
+
+def check_light_plane(ld: Loaded, fc: FrameCheck) -> None:
+    t = ld.truth
+    img = ld.image
+    h, w = img.shape
+    pts = np.asarray(t["points_px"], dtype=np.float64)  # (rows, points, 2)
+    cross = np.asarray(t["crossing_px"], dtype=np.float64)  # (rows, 2)
+    if pts.shape[1] > 1:
+        spacing = float(np.nanmedian(np.linalg.norm(np.diff(pts, axis=1), axis=-1)))
+    else:
+        spacing = 20.0
+    rad = DOT_WINDOW * spacing
+    errs, areas = [], []
+    for k in range(pts.shape[0]):
+        for p in pts[k]:
+            if np.isfinite(cross[k]).all() and abs(p[1] - cross[k, 1]) < rad + CROSSING_ROWS:
+                continue
+            c, area = _dot_centroid(img, p, rad)
+            if np.isfinite(c).all():
+                errs.append(c - p)
+                areas.append(area)
+    if errs:
+        e = np.array(errs)
+        fc.add("dot_bias_px", float(np.hypot(*e.mean(0))), " px")
+        fc.add("dot_rms_px", float(np.sqrt(np.mean(np.sum(e**2, 1)))), " px")
+    fin = np.asarray(np.isfinite(cross).all(1))
+    dot_r = math.sqrt(float(np.median(areas)) / math.pi) if areas else rad
+    for k in np.nonzero(fin)[0].tolist():
+        if np.nanmin(np.linalg.norm(pts[k] - cross[k], axis=-1)) < dot_r + 1.5:
+            fin[k] = False
+    dark = 0
+    for u, v in cross[fin]:
+        ui, vi = round(u), round(v)
+        if not (0 <= ui < w and 0 <= vi < h):
+            dark += 1
+            continue
+        col = img[:, ui]
+        lo, hi = max(0, vi - CROSSING_ROWS), min(h, vi + CROSSING_ROWS + 1)
+        face_rows = np.r_[col[max(0, vi - 12) : max(0, vi - 6)], col[vi + 7 : vi + 13]]
+        if len(face_rows) < 3:
+            dark += 1
+            continue
+        face = float(np.median(face_rows))
+        sigma = max(0.5, 1.4826 * float(np.median(np.abs(face_rows - face))))
+        if col[lo:hi].max() - face < 6.0 * sigma:
+            dark += 1
+    fc.add("crossing_dark", dark / fin.sum() if fin.any() else math.nan)
+    fc.note = f"{len(errs)} dots, {int(fin.sum())} crossings"

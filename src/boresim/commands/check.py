@@ -1,0 +1,87 @@
+"""`boresim check DATASET`: does every frame's truth agree with its image?"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+from typing import Any
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("dataset", help="dataset folder (rendered, or imported with truth)")
+    p.add_argument("--json", metavar="FILE", help="also write the figures as JSON")
+    p.add_argument(
+        "--all-frames", action="store_true", help="list every frame, not only the failing ones"
+    )
+
+
+def print_report(report: Any, all_frames: bool = False) -> None:
+    """One table per frame kind: per figure the worst frame, its value and threshold; then
+    the frames past a threshold (every frame with ``all_frames``)."""
+    from rich.table import Table
+
+    from boresim.check import figure_names
+    from boresim.commands import console
+
+    con = console()
+    for kind in report.kinds():
+        frames = report.of_kind(kind)
+        names = figure_names(frames)
+        n_bad = sum(not f.ok for f in frames)
+        table = Table(title=f"{kind}: {len(frames)} frames, {n_bad} past a threshold")
+        for col in ("figure", "worst |value|", "worst frame", "median", "threshold", "ok"):
+            table.add_column(col, justify="left" if col in ("figure", "worst frame") else "right")
+        for name in names:
+            vals = [
+                (abs(g.value), g, f.frame_id)
+                for f in frames
+                for g in f.figures
+                if g.title == name and g.value == g.value
+            ]
+            if not vals:
+                continue
+            worst = max(vals, key=lambda x: x[0])
+            med = sorted(v for v, _, _ in vals)[len(vals) // 2]
+            ok = all(g.ok for _, g, _ in vals)
+            table.add_row(
+                name,
+                f"{worst[0]:.4g}{worst[1].unit}",
+                worst[2],
+                f"{med:.4g}",
+                f"{worst[1].threshold:g}",
+                "yes" if ok else "[bold red]NO[/]",
+            )
+        problems = [f for f in frames if f.problems]
+        if names:
+            con.print(table)
+        for f in problems:
+            for p in f.problems:
+                con.print(f"  [red]{f.frame_id}[/]: {p}")
+        for f in frames:
+            if (all_frames or not f.ok) and f.figures:
+                figs = ", ".join(
+                    f"{g.title} {g.value:.4g}" + ("" if g.ok else " [red](past)[/]")
+                    for g in f.figures
+                )
+                con.print(f"  {f.frame_id}: {figs}" + (f"  ({f.note})" if f.note else ""))
+    con.print(report.summary())
+
+
+def run(args: argparse.Namespace) -> int:
+    from boresim.check import check_dataset
+    from boresim.cli import UsageError
+    from boresim.dataset import DatasetError, atomic_write_json
+
+    try:
+        report = check_dataset(args.dataset)
+    except DatasetError as err:
+        raise UsageError(str(err)) from err
+    print_report(report, args.all_frames)
+    if args.json:
+        atomic_write_json(Path(args.json), report.to_json())
+    if not report.ok:
+        for line in report.failures:
+            print(f"boresim check: {line}", file=sys.stderr)
+        return 1
+    return 0

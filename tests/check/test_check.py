@@ -1,0 +1,216 @@
+"""`boresim check` on every preset (reduced size) and on deliberately broken datasets."""
+
+from __future__ import annotations
+
+import json
+import shutil
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from boresim.check import CheckReport, check_dataset
+from boresim.cli import main
+
+
+def _frames(ds: Path) -> list[dict[str, Any]]:
+    return list(json.loads((ds / "frames.json").read_text())["frames"])
+
+
+def _first(ds: Path, kind: str) -> dict[str, Any]:
+    return next(f for f in _frames(ds) if f["kind"] == kind)
+
+
+def _edit_truth(ds: Path, frame: dict[str, Any], **changes: Any) -> None:
+    path = ds / frame["truth"]
+    with np.load(path) as z:
+        arrays = {k: z[k] for k in z.files}
+    for k, fn in changes.items():
+        arrays[k] = fn(arrays[k])
+    np.savez_compressed(path, **arrays)
+
+
+def _copy(src: Path, tmp_path: Path) -> Path:
+    dst = tmp_path / src.name
+    shutil.copytree(src, dst)
+    return dst
+
+
+def _failing(report: CheckReport) -> set[str]:
+    return {line.split(":")[0] for line in report.failures}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "name",
+    [
+        "seed1_cylinder",
+        "seed1_lightplane",
+        "rifled_bore_scan",
+        "seed1_checkerboard",
+        "seed2_projector_camera",
+    ],
+)
+def test_every_preset_passes(preset_datasets: dict[str, Path], name: str) -> None:
+    report = check_dataset(preset_datasets[name])
+    assert report.ok, report.failures
+    assert all(not f.problems for f in report.frames)
+    measured = {g.name for f in report.frames for g in f.figures if g.value == g.value}
+    expected = {
+        "seed1_cylinder": {"truth_dark", "light_untrue", "stripe_bias_px"},
+        "rifled_bore_scan": {"truth_dark", "light_untrue", "stripe_bias_px"},
+        "seed1_lightplane": {"dot_bias_px", "crossing_dark"},
+        "seed1_checkerboard": {"corner_bias_px", "corner_rms_px"},
+        "seed2_projector_camera": {"corner_bias_px", "phase_bias_dmd_px", "phase_rms_z"},
+    }[name]
+    assert expected <= measured
+    for fc in report.of_kind("stripe"):
+        figs = {g.name: g.value for g in fc.figures}
+        # every truth centreline point is lit: none lies where the image is dark
+        assert figs["truth_dark"] == 0.0, fc.frame_id
+        assert abs(figs["stripe_bias_px"]) <= 0.02, fc.frame_id
+
+
+@pytest.mark.slow
+def test_rifled_truth_follows_the_pit(preset_datasets: dict[str, Path]) -> None:
+    """Station 8 sees the pit: its truth centreline drops to the pit's floor, as the image
+    (the CAD mesh, defects cut) does, and the check passes on that frame."""
+    ds = preset_datasets["rifled_bore_scan"]
+    frame = next(f for f in _frames(ds) if f["id"] == "stripe-0008")
+    assert frame["truth_defects"] is True
+    with np.load(ds / frame["truth"]) as z:
+        depth = z["depth_mm"]
+    levels = np.unique(np.round(depth[np.isfinite(depth)], 6))
+    assert len(levels) == 3  # land, groove floor and the pit's floor
+    report = check_dataset(ds)
+    assert next(f for f in report.frames if f.frame_id == "stripe-0008").ok
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("name", "kind", "field", "shift", "figure"),
+    [
+        ("seed1_checkerboard", "checkerboard", "corners_px", 0.3, "corner_bias_px"),
+        ("seed1_cylinder", "stripe", "stripe_px", 0.3, "stripe_bias_px"),
+        ("seed1_lightplane", "light_plane", "points_px", 0.3, "dot_bias_px"),
+        ("seed2_projector_camera", "fringe", "proj_uv", 0.3, "phase_bias_dmd_px"),
+    ],
+)
+def test_a_shifted_truth_is_caught(
+    preset_datasets: dict[str, Path],
+    tmp_path: Path,
+    name: str,
+    kind: str,
+    field: str,
+    shift: float,
+    figure: str,
+) -> None:
+    ds = _copy(preset_datasets[name], tmp_path)
+    frame = _first(ds, kind)
+
+    def moved(a: np.ndarray) -> np.ndarray:
+        a = a.copy()
+        a[..., 1 if kind != "fringe" else 0] += shift
+        return a
+
+    _edit_truth(ds, frame, **{field: moved})
+    report = check_dataset(ds)
+    assert not report.ok
+    assert _failing(report) == {frame["id"]}
+    bad = next(f for f in report.frames if f.frame_id == frame["id"])
+    failed = [g for g in bad.figures if not g.ok]
+    assert figure in {g.name for g in failed}, failed
+    assert all(abs(g.value) > 0.2 for g in failed if g.name == figure)
+
+
+@pytest.mark.slow
+def test_a_dark_half_stripe_is_caught(preset_datasets: dict[str, Path], tmp_path: Path) -> None:
+    import cv2
+
+    ds = _copy(preset_datasets["seed1_cylinder"], tmp_path)
+    frame = _first(ds, "stripe")
+    img = cv2.imread(str(ds / frame["file"]), cv2.IMREAD_UNCHANGED)
+    with np.load(ds / frame["truth"]) as z:
+        cols = np.nonzero(np.isfinite(z["stripe_px"][0, :, 1]))[0]
+    mid = int(np.median(cols))
+    img[:, mid:] = img[:, :1].min()  # the right half of the stripe goes dark
+    cv2.imwrite(str(ds / frame["file"]), img)
+    report = check_dataset(ds)
+    fc = next(f for f in report.frames if f.frame_id == frame["id"])
+    figs = {g.name: g for g in fc.figures}
+    assert not figs["truth_dark"].ok
+    assert figs["truth_dark"].value == pytest.approx((cols >= mid).mean(), abs=0.02)
+    assert _failing(report) == {frame["id"]}
+
+
+@pytest.mark.slow
+def test_light_without_truth_is_caught(preset_datasets: dict[str, Path], tmp_path: Path) -> None:
+    """A second bright line where the truth has none (a wrong truth for it)."""
+    import cv2
+
+    ds = _copy(preset_datasets["seed1_cylinder"], tmp_path)
+    frame = _first(ds, "stripe")
+    img = cv2.imread(str(ds / frame["file"]), cv2.IMREAD_UNCHANGED)
+    with np.load(ds / frame["truth"]) as z:
+        v = z["stripe_px"][0, :, 1]
+        mask = z["mask"]
+    row = int(np.nanmedian(v)) + 40
+    img[row, mask[row]] = img.max()
+    cv2.imwrite(str(ds / frame["file"]), img)
+    report = check_dataset(ds)
+    fc = next(f for f in report.frames if f.frame_id == frame["id"])
+    assert not {g.name: g for g in fc.figures}["light_untrue"].ok
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("damage", ["missing", "truncated_truth", "wrong_size", "outside"])
+def test_damaged_files_are_named(
+    preset_datasets: dict[str, Path], tmp_path: Path, damage: str
+) -> None:
+    import cv2
+
+    ds = _copy(preset_datasets["seed1_lightplane"], tmp_path)
+    frames = _frames(ds)
+    frame = frames[1]
+    if damage == "missing":
+        (ds / frame["file"]).unlink()
+    elif damage == "truncated_truth":
+        data = (ds / frame["truth"]).read_bytes()
+        (ds / frame["truth"]).write_bytes(data[: len(data) // 2])
+    elif damage == "wrong_size":
+        img = cv2.imread(str(ds / frame["file"]), cv2.IMREAD_UNCHANGED)
+        cv2.imwrite(str(ds / frame["file"]), img[:-2, :])
+    else:
+        frames[1]["file"] = "../elsewhere.png"
+        (ds / "frames.json").write_text(json.dumps({"frames": frames}))
+    report = check_dataset(ds)
+    assert _failing(report) == {frame["id"]}
+    fc = next(f for f in report.frames if f.frame_id == frame["id"])
+    assert len(fc.problems) == 1
+    # the other frames are still checked
+    assert all(f.figures for f in report.frames if f.frame_id != frame["id"])
+
+
+@pytest.mark.slow
+def test_cli_exit_codes(
+    preset_datasets: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    good = preset_datasets["seed1_lightplane"]
+    out = tmp_path / "check.json"
+    assert main(["check", str(good), "--json", str(out)]) == 0
+    text = capsys.readouterr().out
+    assert "light_plane: 9 frames, 0 past a threshold" in text
+    assert "check: ok (9 light_plane)" in text
+    saved = json.loads(out.read_text())
+    assert saved["ok"] is True and len(saved["frames"]) == 9
+
+    bad = _copy(good, tmp_path)
+    frame = _first(bad, "light_plane")
+    _edit_truth(bad, frame, points_px=lambda a: a + 0.3)
+    assert main(["check", str(bad)]) == 1
+    captured = capsys.readouterr()
+    assert f"boresim check: {frame['id']}: dot_bias_px" in captured.err
+
+    assert main(["check", str(tmp_path / "nothing")]) == 2
+    assert "not a boresim dataset" in capsys.readouterr().err
