@@ -18,6 +18,7 @@ from boresim.scene import (
     Crack,
     Laser,
     Lighting,
+    MeshSettings,
     Mirror,
     PatternSet,
     Pit,
@@ -193,6 +194,10 @@ def main() -> None:
                     z_start_mm=5.0, z_step_mm=10.0, count=14, rolls_deg=[0.0, 90.0, 180.0, 270.0]
                 )
             ),
+            # the camera sees this 30 mm bore at ≈ 66 px/mm: a chord sags by ≈ 1/4 of the
+            # tolerance on average, so 0.002 mm biased the stripe by ≈ 0.035 px against the
+            # exact-surface truth; 0.0005 mm keeps it below 0.01 px
+            mesh=MeshSettings(tolerance_mm=0.0005),
         ),
         OUT / "rifled_bore_scan.toml",
     )

@@ -214,3 +214,53 @@ def test_cli_exit_codes(
 
     assert main(["check", str(tmp_path / "nothing")]) == 2
     assert "not a boresim dataset" in capsys.readouterr().err
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "damage", ["no_truth_key", "not_an_object", "bad_pattern", "fringe_truth_gone", "bad_inner"]
+)
+def test_malformed_entries_are_problems_not_tracebacks(
+    preset_datasets: dict[str, Path], tmp_path: Path, damage: str
+) -> None:
+    ds = _copy(preset_datasets["seed2_projector_camera"], tmp_path)
+    frames = _frames(ds)
+    fringe = [f for f in frames if f["kind"] == "fringe"]
+    board = next(f for f in frames if f["kind"] == "checkerboard")
+    if damage == "no_truth_key":
+        del board["truth"]
+    elif damage == "not_an_object":
+        frames.append("stripe-9999")  # type: ignore[arg-type]
+    elif damage == "bad_pattern":
+        fringe[1]["pattern"]["count"] = None
+    elif damage == "fringe_truth_gone":
+        frames = [f for f in frames if f["id"] != fringe[0]["id"]]
+    else:
+        board["pattern"]["inner_corners"] = [3, 3]
+        _edit_truth(ds, board, inner_corners=lambda a: np.array([2, 2]))
+    (ds / "frames.json").write_text(json.dumps({"frames": frames}))
+    report = check_dataset(ds)
+    if damage == "no_truth_key":
+        fc = next(f for f in report.frames if f.frame_id == board["id"])
+        assert fc.ok and not fc.figures and "files only" in fc.note
+        return
+    if damage == "bad_inner":  # the grid falls back to the truth's own corner count
+        assert report.ok, report.failures
+        return
+    assert not report.ok
+    expected = {
+        "not_an_object": "#",
+        "bad_pattern": fringe[1]["id"],
+        "fringe_truth_gone": fringe[1]["id"],
+    }[damage]
+    assert any(line.startswith(expected) for line in report.failures), report.failures
+
+
+@pytest.mark.slow
+def test_a_stripe_without_truth_is_caught(preset_datasets: dict[str, Path], tmp_path: Path) -> None:
+    ds = _copy(preset_datasets["seed1_cylinder"], tmp_path)
+    frame = _first(ds, "stripe")
+    _edit_truth(ds, frame, stripe_px=lambda a: np.where(np.isnan(a), a, np.nan))
+    fc = next(f for f in check_dataset(ds).frames if f.frame_id == frame["id"])
+    assert {g.name: g for g in fc.figures}["light_untrue"].value == 1.0
+    assert not fc.ok

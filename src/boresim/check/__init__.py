@@ -21,9 +21,10 @@ dataset passes when every figure is within its threshold.
 
 from __future__ import annotations
 
+import functools
 import logging
 import math
-from collections.abc import Callable, Iterable
+from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -158,36 +159,65 @@ def check_dataset(root: str | Path, progress: Progress | None = None) -> CheckRe
     """
     from boresim.check import files
     from boresim.check.corners import check_checkerboard
-    from boresim.check.fringe import check_fringe_sets
+    from boresim.check.fringe import check_fringe_sets, pose_of, set_key
     from boresim.check.lightplane import check_light_plane
     from boresim.check.stripe import check_stripe
+    from boresim.dataset import open_dataset
 
-    ds = files.open_for_check(root)
+    ds = open_dataset(root)
     report = CheckReport(Path(root))
-    per_frame: dict[str, Callable[..., None]] = {
+    per_frame: dict[str, Callable[[files.Loaded, FrameCheck], None]] = {
         "checkerboard": check_checkerboard,
         "stripe": check_stripe,
         "light_plane": check_light_plane,
     }
-    fringe: list[tuple[FrameCheck, files.Loaded]] = []
+    # Fringe frames are decoded a pose at a time (frames come in pose order), so only one
+    # pose's pattern images are held at once.
+    pose: list[tuple[FrameCheck, files.Loaded]] = []
+
+    def flush() -> None:
+        guarded(lambda: check_fringe_sets(pose), [fc for fc, _ in pose])
+        pose.clear()
+
     total = len(ds.frames)
     for n, frame in enumerate(ds.frames, start=1):
+        if not isinstance(frame, Mapping):
+            fc = FrameCheck(
+                f"#{n}", "?", problems=[f"frames.json entry is not an object: {frame!r}"]
+            )
+            report.frames.append(fc)
+            continue
         fc = FrameCheck(str(frame.get("id", f"#{n}")), str(frame.get("kind", "?")))
         report.frames.append(fc)
         loaded = files.load_frame(ds, frame, fc)
         if loaded is not None:
             fn = per_frame.get(fc.kind)
-            if fn is not None:
-                fn(loaded, fc)
-            elif fc.kind == "fringe":
-                fringe.append((fc, loaded))
+            if fc.kind == "fringe":
+                key = set_key(loaded.frame, fc)
+                if key is not None:
+                    if pose and pose_of(pose[-1][1].frame) != key[0]:
+                        flush()
+                    pose.append((fc, loaded))
+            elif fn is None or not loaded.truth:
+                fc.note = fc.note or "files only"
             else:
-                fc.note = "files only"
+                guarded(functools.partial(fn, loaded, fc), [fc])
         if progress:
             progress(n, total, fc.frame_id)
-    if fringe:
-        check_fringe_sets(fringe)
+    if pose:
+        flush()
     return report
+
+
+def guarded(check: Callable[[], None], frames: list[FrameCheck]) -> None:
+    """Run one check; an error in it (a damaged file the file checks let through) becomes a
+    problem of the frames it concerns instead of a traceback."""
+    try:
+        check()
+    except Exception as err:  # reported per frame; the check goes on with the others
+        log.debug("check failed", exc_info=True)
+        for fc in frames:
+            fc.problems.append(f"could not be checked: {type(err).__name__}: {err}")
 
 
 def figure_names(frames: Iterable[FrameCheck]) -> list[str]:

@@ -1,12 +1,14 @@
 """Checkerboard frames: a saddle-point fit at each visible truth corner.
 
 Independent of the calibration's detector (no board finder, no ``cornerSubPix``): the image
-is smoothed with a Gaussian of std ``σ = half/3``, where ``half`` is the window half-size
-(:data:`WINDOW_FRACTION` of the truth corner spacing, at most :data:`MAX_HALF_PX`); a
-quadratic ``a x² + b xy + c y² + d x + e y + f`` is fitted in a window resampled around the
-current estimate (bilinear, so the window stays centred), and the estimate moves to the
-fitted saddle until it moves less than 1e-3 px. Centring the window on the estimate makes
-the fit symmetric about a symmetric corner, so it converges on the corner itself.
+is smoothed with a Gaussian of std ``σ = max(0.7, half/3)``, where ``half`` is the window
+half-size (:data:`WINDOW_FRACTION` of the truth corner spacing, within
+[:data:`MIN_HALF_PX`, :data:`MAX_HALF_PX`]); a quadratic ``a x² + b xy + c y² + d x + e y +
+f`` is fitted, with Gaussian weights, in a window resampled around the current estimate
+(bilinear, so the window stays centred), and the estimate moves to the fitted saddle (at
+most 1 px a step) until it moves less than 1e-3 px or :data:`ITERATIONS` steps are done.
+Centring the window on the estimate makes the fit symmetric about a symmetric corner, so it
+converges on the corner itself.
 """
 
 from __future__ import annotations
@@ -44,7 +46,8 @@ def _spacing_px(q: NDArray[np.float64], inner: tuple[int, int]) -> float:
 def saddle_points(
     img: NDArray[np.float64], q0: NDArray[np.float64], half: int
 ) -> tuple[NDArray[np.float64], NDArray[np.bool_]]:
-    """Refine (N, 2) starting points to the saddles of ``img``; (points, converged)."""
+    """Refine (N, 2) starting points to the saddles of ``img``; (points, ok). ``ok`` is
+    False where the fit left the image or found no saddle (a non-negative Hessian)."""
     import cv2
 
     sigma = max(0.7, half / 3.0)
@@ -93,21 +96,33 @@ def check_checkerboard(ld: Loaded, fc: FrameCheck) -> None:
     t = ld.truth
     q = np.asarray(t["corners_px"], dtype=np.float64)
     vis = np.asarray(t["visible"], dtype=bool) & np.isfinite(q).all(1)
-    inner = tuple(int(v) for v in t.get("inner_corners", ()))
+    inner: tuple[int, ...] = tuple(int(v) for v in np.ravel(t.get("inner_corners", ())))
     if len(inner) != 2 or inner[0] * inner[1] != len(q):
-        pat = (ld.frame.get("pattern") or {}).get("inner_corners")
-        inner = tuple(pat) if pat else (len(q), 1)
-    if not vis.any():
+        pat = (ld.frame.get("pattern") or {}).get("inner_corners") or ()
+        inner = tuple(int(v) for v in pat)
+        if len(inner) != 2 or inner[0] * inner[1] != len(q):
+            inner = (len(q), 1)
+    spacing = _spacing_px(q, (inner[0], inner[1]))
+    if not vis.any() or not math.isfinite(spacing):
         fc.note = "no visible corner"
         return
-    spacing = _spacing_px(q, inner)  # type: ignore[arg-type]
     half = int(np.clip(round(WINDOW_FRACTION * spacing), MIN_HALF_PX, MAX_HALF_PX))
-    found, ok = saddle_points(ld.image, q[vis], half)
-    err = found - q[vis]
+    h, w = ld.image.shape
+    # the fit needs its whole window in the image: corners nearer the edge are left out
+    room = vis & (q[:, 0] >= half + 1) & (q[:, 0] < w - 2 - half)
+    room &= (q[:, 1] >= half + 1) & (q[:, 1] < h - 2 - half)
+    if not room.any():
+        fc.note = f"{int(vis.sum())} corners, all within {half + 1} px of the edge"
+        return
+    found, ok = saddle_points(ld.image, q[room], half)
+    err = found - q[room]
     near = ok & (np.hypot(err[:, 0], err[:, 1]) <= FOUND_PX)
     fc.add("corners_unfound", float(np.mean(~near)))
     e = err[near]
     if len(e):
         fc.add("corner_bias_px", float(np.hypot(*e.mean(0))), " px")
         fc.add("corner_rms_px", float(np.sqrt(np.mean(np.sum(e**2, 1)))), " px")
-    fc.note = f"{int(vis.sum())} corners, window ±{half} px"
+    edge = int(vis.sum() - room.sum())
+    fc.note = f"{int(room.sum())} corners, window ±{half} px" + (
+        f", {edge} at the edge left out" if edge else ""
+    )

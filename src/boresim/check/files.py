@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 from numpy.typing import NDArray
 
-from boresim.dataset import Dataset, open_dataset
+from boresim.dataset import Dataset
 
 if TYPE_CHECKING:
     from boresim.check import FrameCheck
@@ -50,10 +50,6 @@ class Loaded:
     @property
     def noise_model(self) -> Mapping[str, Any]:
         return dict(self.camera.get("noise_model") or {})
-
-
-def open_for_check(root: str | Path) -> Dataset:
-    return open_dataset(root)
 
 
 def _inside(root: Path, rel: object) -> Path | None:
@@ -123,9 +119,6 @@ def _finite_problems(kind: str, t: Mapping[str, NDArray[Any]]) -> list[str]:
 
 def load_frame(ds: Dataset, frame: Mapping[str, Any], fc: FrameCheck) -> Loaded | None:
     """Run the file checks of one frame; its image and truth, or None (problems noted)."""
-    if not isinstance(frame, Mapping):
-        fc.problems.append(f"frames.json entry is not an object: {frame!r}")
-        return None
     w_, h_ = (int(v) for v in ds.camera.get("image_size", (0, 0)))
     size = (w_, h_)
     bit_depth = int(ds.camera.get("bit_depth") or 16)
@@ -168,6 +161,7 @@ def load_frame(ds: Dataset, frame: Mapping[str, Any], fc: FrameCheck) -> Loaded 
             fc.problems += _finite_problems(kind, truth)
     elif frame.get("kind") != "fringe":
         fc.note = "no truth: files only"
+
     if fc.problems:
         return None
     return Loaded(frame, img.astype(np.float64), truth, ds.camera, bit_depth)

@@ -4,7 +4,9 @@ the truth says the sheet crosses each row.
 - Dots: in a window of radius :data:`DOT_WINDOW` × the dot spacing around each truth point
   (re-centred on the estimate twice), the centroid of the darkness ``face − I`` over the
   pixels darker than half-way (:data:`DOT_CORE`) from the face level (the window's median)
-  to the darkest pixel. Dots whose window meets the sheet's row are skipped.
+  to the darkest pixel. Dots whose window meets the sheet (near the row's crossing) are
+  skipped; a dot with no dark core in its window, or whose centroid leaves the window, is
+  unfound (``dots_unfound``).
 - Crossings: in the truth crossing's column, the peak above the face level within
   :data:`CROSSING_ROWS` rows of the truth must exceed 6 noise std (the face's MAD).
   Crossings on a dot (within its radius, measured from the image, + 1.5 px) are dim by
@@ -71,14 +73,17 @@ def check_light_plane(ld: Loaded, fc: FrameCheck) -> None:
         spacing = 20.0
     rad = DOT_WINDOW * spacing
     errs, areas = [], []
+    n_dots = 0
     for k in range(pts.shape[0]):
         for p in pts[k]:
-            if np.isfinite(cross[k]).all() and abs(p[1] - cross[k, 1]) < rad + CROSSING_ROWS:
+            if np.isfinite(cross[k]).all() and np.hypot(*(p - cross[k])) < rad + CROSSING_ROWS:
                 continue
+            n_dots += 1
             c, area = _dot_centroid(img, p, rad)
-            if np.isfinite(c).all():
+            if np.isfinite(c).all() and np.hypot(*(c - p)) <= rad:
                 errs.append(c - p)
                 areas.append(area)
+    fc.add("dots_unfound", 1.0 - len(errs) / n_dots if n_dots else math.nan)
     if errs:
         e = np.array(errs)
         fc.add("dot_bias_px", float(np.hypot(*e.mean(0))), " px")

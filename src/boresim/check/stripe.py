@@ -40,6 +40,10 @@ if TYPE_CHECKING:
 LIT_FRACTION = 0.05
 #: Fraction of the typical stripe peak that makes a pixel stripe light.
 STRIPE_FRACTION = 0.25
+#: A frame without truth fails ``light_untrue`` when this many aperture pixels stand this
+#: many noise std above the background.
+EMPTY_LIGHT_Z = 10.0
+EMPTY_LIGHT_PIXELS = 20
 #: Columns on each side of a centroid column that must be smooth, lit truth.
 EDGE_COLUMNS = 3
 #: Widest break (columns) in the centreline still taken for a wall's shadow.
@@ -103,17 +107,22 @@ def check_stripe(ld: Loaded, fc: FrameCheck) -> None:
     img = ld.image
     h, w = img.shape
     t = ld.truth
-    mask = t["mask"].astype(bool) if "mask" in t else np.ones((h, w), dtype=bool)
+    mask = t["mask"].astype(bool)
     sp = np.asarray(t["stripe_px"], dtype=np.float64)
     u_all = np.broadcast_to(np.arange(w), sp.shape[:2])
     ok = np.isfinite(sp[..., 1]) & (sp[..., 1] > -0.5) & (sp[..., 1] < h - 0.5)
+    b = _background(img, mask)
+    hi = img - b[None, :]
     if not ok.any():
-        fc.note = "no truth centreline in view"
+        # no truth: any stripe in the image is light without truth
+        resid = hi[mask]
+        sigma = max(0.5, 1.4826 * float(np.median(np.abs(resid)))) if resid.size else 0.5
+        bright = int(((hi >= EMPTY_LIGHT_Z * sigma) & mask).sum())
+        fc.add("light_untrue", 1.0 if bright >= EMPTY_LIGHT_PIXELS else 0.0)
+        fc.note = f"no truth centreline in view; {bright} bright pixels"
         return
     u = u_all[ok].astype(np.int64)
     v = sp[..., 1][ok]
-    b = _background(img, mask)
-    hi = img - b[None, :]
     near_any = np.zeros((h, w), dtype=bool)
 
     # stripe width from the image: second moment about the truth in a ±4 px window
@@ -161,11 +170,11 @@ def check_stripe(ld: Loaded, fc: FrameCheck) -> None:
         raw, _ = _window(img, uc, vs[uc], r)
         pk = np.nanmax(vw, axis=1)
         good_c = np.zeros(w, dtype=bool)
-        good_c[uc] = (pk >= STRIPE_FRACTION * ref) & ~(np.nanmax(raw, axis=1) >= top)
+        good_c[uc] = (pk >= stripe_level) & ~(np.nanmax(raw, axis=1) >= top)
         with np.errstate(invalid="ignore"):
             bad_step = ~(np.abs(np.diff(vs)) <= SMOOTH_STEP_PX)  # step c → c+1
         smooth = ~_any_near(~good_c, EDGE_COLUMNS, EDGE_COLUMNS)
-        smooth &= ~_any_near(np.r_[bad_step, True], EDGE_COLUMNS, EDGE_COLUMNS - 1)
+        smooth &= ~_any_near(np.r_[bad_step, False], EDGE_COLUMNS, EDGE_COLUMNS - 1)
         sel = np.nonzero(smooth[uc])[0]
         if len(sel) == 0:
             continue

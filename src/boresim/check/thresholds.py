@@ -18,6 +18,7 @@ THRESHOLDS: dict[str, float] = {
     "stripe_bias_px": 0.02,  # mean centroid − truth across the line, unshadowed columns
     "stripe_rms_px": 0.25,
     # light plane (step target): dark dots and the sheet's crossings of the rows
+    "dots_unfound": 0.0,  # fraction of truth dots with no dark dot at them
     "dot_bias_px": 0.1,
     "dot_rms_px": 0.25,
     "crossing_dark": 0.0,  # fraction of truth crossings with no light

@@ -37,12 +37,21 @@ def triangulate(
     """
     from OCP.BRep import BRep_Tool
     from OCP.BRepMesh import BRepMesh_IncrementalMesh
+    from OCP.IMeshTools import IMeshTools_Parameters
     from OCP.TopAbs import TopAbs_REVERSED
     from OCP.TopLoc import TopLoc_Location
 
-    BRepMesh_IncrementalMesh(
-        shape.wrapped, tolerance_mm, False, math.radians(angular_tolerance_deg), True
-    )
+    params = IMeshTools_Parameters()
+    params.Deflection = tolerance_mm
+    params.Angle = math.radians(angular_tolerance_deg)
+    params.Relative = False
+    params.InParallel = True
+    # OCCT checks the surface deflection inside faces only for free-form surfaces unless
+    # asked: a worn land (a cone trimmed by helical rifling) otherwise sagged 0.005 mm
+    # between nodes 2.6° apart at a 0.002 mm tolerance.
+    params.ControlSurfaceDeflection = True
+    params.EnableControlSurfaceDeflectionAllSurfaces = True
+    BRepMesh_IncrementalMesh(shape.wrapped, params)
     verts, tris, ids = [], [], []
     offset = 0
     for fi, f in enumerate(shape.Faces()):

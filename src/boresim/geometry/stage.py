@@ -26,7 +26,7 @@ from boresim.scene import Scene, dumps_json, scene_hash
 log = logging.getLogger(__name__)
 
 GEOMETRY_HASH_FIELDS = ["part", "probe", "target", "mesh"]
-GEOMETRY_VERSION = 1
+GEOMETRY_VERSION = 2
 """Bumped whenever the CAD construction changes what a scene builds (invalidates caches)."""
 
 FRAMES = {
