@@ -105,24 +105,39 @@ def pose_matrix(v: ArrayLike) -> Array:
     return make_T(rodrigues(v[:3]), v[3:6])
 
 
-def _drot(r: Array) -> tuple[Array, Array]:
-    """R(r) and dR/dr_k stacked as (3, 3, 3) [k, :, :] (Gallego & Yezzi 2015, Eq. 9)."""
-    R = rodrigues(r)
-    th2 = float(r @ r)
+def _hat(a: Array) -> Array:
+    """(..., 3) vectors → (..., 3, 3) cross-product matrices."""
+    out = np.zeros((*a.shape[:-1], 3, 3))
+    out[..., 0, 1], out[..., 0, 2] = -a[..., 2], a[..., 1]
+    out[..., 1, 0], out[..., 1, 2] = a[..., 2], -a[..., 0]
+    out[..., 2, 0], out[..., 2, 1] = -a[..., 1], a[..., 0]
+    return out
 
-    def hat(a: Array) -> Array:
-        return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
 
-    dR = np.empty((3, 3, 3))
+def _drot_all(r: Array) -> tuple[Array, Array]:
+    """R(r) (V, 3, 3) and dR/dr_k (V, 3, 3, 3) [v, k, :, :] of V rotation vectors
+    (Gallego & Yezzi 2015, Eq. 9: dR/dr_k = (r_k [r]× + [r × (I − R) e_k]×) R / |r|²)."""
+    r = np.asarray(r, dtype=np.float64).reshape(-1, 3)
+    R = np.stack([rodrigues(v) for v in r])
+    th2 = np.einsum("vi,vi->v", r, r)
     eye = np.eye(3)
-    if th2 < 1e-16:
-        for k in range(3):
-            dR[k] = hat(eye[k]) @ R
-        return R, dR
-    rx = hat(r)
+    dR = np.empty((len(r), 3, 3, 3))
+    small = th2 < 1e-16
+    rx = _hat(r)
+    IR = eye[None] - R  # (V, 3, 3); column k is (I − R) e_k
     for k in range(3):
-        dR[k] = (r[k] * rx + hat(np.cross(r, (eye - R)[:, k]))) @ R / th2
+        big = (r[:, k, None, None] * rx + _hat(np.cross(r, IR[:, :, k]))) @ R
+        near0 = _hat(np.broadcast_to(eye[k], r.shape)) @ R
+        dR[:, k] = np.where(
+            small[:, None, None], near0, big / np.where(small, 1.0, th2)[:, None, None]
+        )
     return R, dR
+
+
+def _drot(r: Array) -> tuple[Array, Array]:
+    """R(r) and dR/dr_k stacked as (3, 3, 3) [k, :, :] (see :func:`_drot_all`)."""
+    R, dR = _drot_all(np.asarray(r, dtype=np.float64)[None])
+    return R[0], dR[0]
 
 
 @dataclass
@@ -180,10 +195,7 @@ def project_with_jacobian(
     """
     fx, fy, _cx, _cy, skew = intr[:5]
     dist = intr[5:10]
-    Rs = np.empty((len(poses), 3, 3))
-    dRs = np.empty((len(poses), 3, 3, 3))
-    for i, pv in enumerate(poses):
-        Rs[i], dRs[i] = _drot(pv[:3])
+    Rs, dRs = _drot_all(poses[:, :3])
     P = np.einsum("nij,nj->ni", Rs[view], X) + poses[view, 3:6]
     z = P[:, 2]
     xy = P[:, :2] / z[:, None]
@@ -242,6 +254,105 @@ def _residual_and_jacobian(
         J[2 * rows[:, None], cols] = Jp[:, 0, :]
         J[2 * rows[:, None] + 1, cols] = Jp[:, 1, :]
     return r, J
+
+
+def _normal_equations(lay: _Layout, intr: Array, poses: Array) -> tuple[Array, Array, Array]:
+    """Residuals r (2N,), gradient Jᵀr and normal matrix JᵀJ over the free parameters.
+
+    Built block by block from the per-point Jacobians: the intrinsics block, one pose block
+    per view and their couplings (a view's points depend on its own pose only), so the
+    dense (2N × n_free) Jacobian is never formed.
+    """
+    uv, J_intr, J_pose = project_with_jacobian(intr, poses, lay.X, lay.view)
+    assert J_intr is not None and J_pose is not None
+    res = uv - lay.q  # (N, 2)
+    Ji = J_intr[:, :, lay.free_intr]  # (N, 2, ni)
+    Jp = J_pose[:, :, lay.free_pose]  # (N, 2, npf)
+    ni, npf, V = Ji.shape[2], Jp.shape[2], lay.n_views
+    n = ni + npf * V
+    H = np.zeros((n, n))
+    g = np.zeros(n)
+    H[:ni, :ni] = np.einsum("nai,naj->ij", Ji, Ji)
+    g[:ni] = np.einsum("nai,na->i", Ji, res)
+    if npf:
+        B = np.zeros((V, ni, npf))
+        D = np.zeros((V, npf, npf))
+        gp = np.zeros((V, npf))
+        np.add.at(B, lay.view, np.einsum("nai,naj->nij", Ji, Jp))
+        np.add.at(D, lay.view, np.einsum("nai,naj->nij", Jp, Jp))
+        np.add.at(gp, lay.view, np.einsum("nai,na->ni", Jp, res))
+        H[:ni, ni:] = B.transpose(1, 0, 2).reshape(ni, V * npf)
+        H[ni:, :ni] = H[:ni, ni:].T
+        for v in range(V):
+            sl = slice(ni + v * npf, ni + (v + 1) * npf)
+            H[sl, sl] = D[v]
+        g[ni:] = gp.ravel()
+    return res.ravel(), g, H
+
+
+@dataclass
+class _LMResult:
+    x: Array
+    n_iterations: int
+    success: bool
+    message: str
+
+
+def _levenberg_marquardt(
+    lay: _Layout, intr0: Array, poses0: Array, max_iterations: int
+) -> _LMResult:
+    """Levenberg–Marquardt on the normal equations, with Marquardt's diagonal scaling
+    (as MINPACK's ``x_scale="jac"``) and Nielsen's damping update; stops on the relative
+    cost reduction, step or gradient tolerances of :mod:`boresim.calib.tolerances`."""
+    x = lay.pack(intr0, poses0)
+    r, g, H = _normal_equations(lay, *lay.unpack(x, intr0, poses0))
+    cost = 0.5 * float(r @ r)
+    diag = np.maximum(np.diag(H), 1e-30)
+    mu, nu = 1e-3, 2.0
+    for it in range(1, max_iterations + 1):
+        if float(np.max(np.abs(g))) <= tol.LSQ_GTOL * max(1.0, cost):
+            return _LMResult(x, it, True, "gradient below tolerance")
+        scale = np.maximum(diag, np.diag(H))
+        try:
+            step = np.linalg.solve(H + mu * np.diag(scale), -g)
+        except np.linalg.LinAlgError:
+            return _LMResult(x, it, False, "singular normal equations")
+        x_new = x + step
+        r_new = _residual_and_jacobian(lay, *lay.unpack(x_new, intr0, poses0), want_jac=False)[0]
+        cost_new = 0.5 * float(r_new @ r_new)
+        predicted = 0.5 * float(step @ (mu * scale * step - g))
+        rho = (cost - cost_new) / predicted if predicted > 0 else -1.0
+        if not np.isfinite(cost_new) or rho <= 0:
+            mu *= nu
+            nu *= 2.0
+            if mu > 1e30:
+                return _LMResult(x, it, False, "no step reduces the cost")
+            continue
+        small_step = float(np.linalg.norm(step)) <= tol.LSQ_XTOL * (
+            float(np.linalg.norm(x)) + tol.LSQ_XTOL
+        )
+        small_gain = cost - cost_new <= tol.LSQ_FTOL * cost
+        x, cost = x_new, cost_new
+        r, g, H = _normal_equations(lay, *lay.unpack(x, intr0, poses0))
+        diag = np.maximum(diag, np.diag(H))
+        mu *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
+        nu = 2.0
+        if small_step or small_gain:
+            return _LMResult(x, it, True, "converged")
+    return _LMResult(x, max_iterations, False, "iteration limit reached")
+
+
+def covariance_from_normal(H: Array, sigma2: float) -> Array:
+    """σ²·H⁻¹ for a normal matrix ``H = JᵀJ``, scaled for conditioning (pseudo-inverse if
+    singular); the same as :func:`covariance_from_jacobian` without forming J."""
+    s = np.sqrt(np.clip(np.diag(H), 0.0, None))
+    s[s == 0] = 1.0
+    Hs = H / np.outer(s, s)
+    try:
+        inv = np.linalg.inv(Hs)
+    except np.linalg.LinAlgError:
+        inv = np.linalg.pinv(Hs)
+    return sigma2 * inv / np.outer(s, s)
 
 
 def covariance_from_jacobian(J: Array, sigma2: float) -> Array:
@@ -318,42 +429,18 @@ def bundle_adjust(
     free_pose : (6,) bool, which pose components (rx ry rz tx ty tz) are estimated in every
         view (Tsai's second step frees ``tz`` only).
     """
-    from scipy.optimize import least_squares
-
     intr0 = np.asarray(intrinsics0, dtype=np.float64).copy()
     P0 = np.asarray(poses0, dtype=np.float64).reshape(obs.n_views, 6).copy()
     lay = _Layout.of(obs, free_intr, free_pose)
-
-    def fun(x: Array) -> Array:
-        intr, poses = lay.unpack(x, intr0, P0)
-        return _residual_and_jacobian(lay, intr, poses, want_jac=False)[0]
-
-    def jac(x: Array) -> Array:
-        intr, poses = lay.unpack(x, intr0, P0)
-        J = _residual_and_jacobian(lay, intr, poses)[1]
-        assert J is not None
-        return J
-
-    x0 = lay.pack(intr0, P0)
-    res = least_squares(
-        fun,
-        x0,
-        jac=jac,
-        method="lm",
-        x_scale="jac",
-        ftol=tol.LSQ_FTOL,
-        xtol=tol.LSQ_XTOL,
-        gtol=tol.LSQ_GTOL,
-        max_nfev=tol.LSQ_MAX_NFEV_PER_PARAM * max(1, len(x0)),
-    )
+    n_free = lay.n_free
+    res = _levenberg_marquardt(lay, intr0, P0, tol.LSQ_MAX_NFEV_PER_PARAM * max(1, n_free))
     intr, poses = lay.unpack(res.x, intr0, P0)
-    r, J = _residual_and_jacobian(lay, intr, poses)
-    assert J is not None
-    dof = int(r.size - len(x0))
+    r, _, H = _normal_equations(lay, intr, poses)
+    dof = int(r.size - n_free)
     sigma2 = float(r @ r) / dof if dof > 0 else float("nan")
-    cov = covariance_from_jacobian(J, sigma2)
+    cov = covariance_from_normal(H, sigma2)
     log.debug(
-        "bundle: %d params, %d residuals, cost %.3g, %s", len(x0), r.size, res.cost, res.message
+        "bundle: %d params, %d residuals, cost %.3g, %s", n_free, r.size, 0.5 * r @ r, res.message
     )
     return BundleSolution(
         intrinsics=intr,
@@ -364,9 +451,9 @@ def bundle_adjust(
         free_pose=lay.free_pose,
         sigma_px=float(np.sqrt(sigma2)),
         dof=dof,
-        n_iterations=int(res.nfev),
-        success=bool(res.success),
-        message=str(res.message),
+        n_iterations=res.n_iterations,
+        success=res.success,
+        message=res.message,
     )
 
 
