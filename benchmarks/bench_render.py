@@ -14,6 +14,7 @@ import sys
 import tempfile
 import time
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -145,6 +146,175 @@ def stripe_noise(variant: str, spp: int, band_spp: int | None, station: int = 5)
     )
 
 
+# --------------------------------------------------------------------------- throughput
+# One run measures the tree it is given (this checkout, or a previous main checked out into
+# a git worktree) in a child process whose ``sys.path`` starts at that tree's ``src``, so
+# both trees run on the same machine, in the same session, with the same venv.
+
+_THROUGHPUT_CHILD = r"""
+import json, sys, tempfile, time
+import numpy as np
+from pathlib import Path
+from boresim.scene import load_scene, with_image_scale
+from boresim.render.pipeline import default_sources, render_dataset
+try:
+    from boresim.render import profile
+except ImportError:  # an older tree without stage profiling
+    profile = None
+repo, variant = Path(sys.argv[1]), sys.argv[2]
+cb, cyl = repo / "scenes" / "seed1_checkerboard.toml", repo / "scenes" / "seed1_cylinder.toml"
+
+
+class Subset:
+    def __init__(self, src, keep):
+        self.src, self.keep, self.kind = src, keep, src.kind
+    def specs(self, scene):
+        sp = self.src.specs(scene)
+        return [sp[i] for i in self.keep]
+    def render(self, *a):
+        return self.src.render(*a)
+
+
+def geometry(scene):
+    from boresim.geometry import build
+    return build(scene) if scene.part is not None else None
+
+
+def dataset_time(scene, keep=None, stages=False):
+    g = geometry(scene)
+    srcs = default_sources(scene, g)
+    if keep is not None:
+        srcs = [Subset(s, keep) for s in srcs]
+    with tempfile.TemporaryDirectory() as d:
+        t = time.perf_counter()
+        if stages and profile is not None:
+            with profile.recording() as rec:
+                rep = render_dataset(scene, d, sources=srcs, geometry=g, variant=variant)
+        else:
+            rec = {}
+            rep = render_dataset(scene, d, sources=srcs, geometry=g, variant=variant)
+        return time.perf_counter() - t, len(rep.rendered), rec
+
+
+out = {}
+for name, path in (("checkerboard", cb), ("stripe", cyl)):
+    base = load_scene(path)
+    dataset_time(with_image_scale(base, 0.25), keep=[0])  # compile the kernels
+    for scale in (0.25, 0.5, 1.0):
+        scene = with_image_scale(base, scale) if scale != 1 else base
+        dataset_time(scene, keep=[1])  # warm caches of this size
+        dt, n, rec = dataset_time(scene, keep=[2, 3, 4], stages=True)
+        w, h = scene.camera.image_size
+        out[f"{name}_{w}x{h}_s"] = dt / n
+        out[f"{name}_{w}x{h}_stages"] = {k: v / n for k, v in rec.items()}
+for name, path in (("seed1_checkerboards_s", cb), ("seed1_stripes_s", cyl)):
+    out[name] = dataset_time(load_scene(path))[0]
+sys.path.insert(0, str(repo / "benchmarks"))
+from boresim.calib import calibrate_opencv, calibrate_zhang
+from boresim.calib.presets import seed1_setup
+from boresim.calib import synthesize
+rng = np.random.default_rng(7)
+s = seed1_setup(rng)
+obs = [synthesize(s.camera, s.object_points, s.T_cam_target, 0.2, rng) for _ in range(10)]
+calibrate_zhang(obs[0]); calibrate_opencv(obs[0])
+own = cv = 0.0
+for o in obs:
+    t = time.perf_counter(); calibrate_zhang(o); own += time.perf_counter() - t
+    t = time.perf_counter(); calibrate_opencv(o); cv += time.perf_counter() - t
+out["zhang_ms"], out["opencv_ms"] = 1e3 * own / len(obs), 1e3 * cv / len(obs)
+print(json.dumps(out))
+"""
+
+
+def measure_tree(tree: Path, variant: str) -> dict[str, Any]:
+    """The throughput figures of the code in ``tree`` (a checkout with ``src/``)."""
+    env = {**os.environ, "PYTHONPATH": str(tree / "src")}
+    r = subprocess.run(
+        [sys.executable, "-c", _THROUGHPUT_CHILD, str(tree), variant],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tree,
+    )
+    if r.returncode != 0:
+        raise RuntimeError(f"throughput run in {tree} failed:\n{r.stderr[-2000:]}")
+    return dict(json.loads(r.stdout.strip().splitlines()[-1]))
+
+
+#: The goals: seconds for the seed 1 set, fixed cost per small frame, Zhang / OpenCV time.
+GOAL_SEED1_S = 20.0
+GOAL_SMALL_FRAME_S = 0.1
+GOAL_ZHANG_RATIO = 2.0
+
+
+def throughput(variant: str, against: str | None) -> None:
+    """Print the throughput table of this tree and, with ``against``, of that revision
+    (checked out into a temporary git worktree) with the ratio now / then."""
+    now = measure_tree(REPO, variant)
+    then: dict[str, Any] | None = None
+    if against:
+        with tempfile.TemporaryDirectory() as d:
+            wt = Path(d) / "tree"
+            subprocess.run(
+                ["git", "-C", str(REPO), "worktree", "add", "--detach", str(wt), against],
+                check=True,
+                capture_output=True,
+            )
+            try:
+                then = measure_tree(wt, variant)
+            finally:
+                subprocess.run(
+                    ["git", "-C", str(REPO), "worktree", "remove", "--force", str(wt)],
+                    capture_output=True,
+                )
+    rows: list[tuple[str, float, float | None, str]] = []
+    set_now = now["seed1_checkerboards_s"] + now["seed1_stripes_s"]
+    set_then = then and then["seed1_checkerboards_s"] + then["seed1_stripes_s"]
+    rows.append(
+        (
+            "seed 1 set: 15 checkerboards + 19 stripes, 1392x1040 (s)",
+            set_now,
+            set_then,
+            f"<= {GOAL_SEED1_S:g}",
+        )
+    )
+    for kind in ("checkerboard", "stripe"):
+        for size in ("348x260", "696x520", "1392x1040"):
+            key = f"{kind}_{size}_s"
+            rows.append(
+                (
+                    f"{kind} frame {size} (s)",
+                    now[key],
+                    then and then.get(key),
+                    f"<= {GOAL_SMALL_FRAME_S:g} + pixels",
+                )
+            )
+    r_now = now["zhang_ms"] / now["opencv_ms"]
+    r_then = then and then["zhang_ms"] / then["opencv_ms"]
+    rows.append(
+        ("own Zhang / cv2.calibrateCamera, same corners", r_now, r_then, f"<= {GOAL_ZHANG_RATIO:g}")
+    )
+    print(f"== throughput ({variant}); then = {against or '-'}")
+    print(f"{'work':58s} {'now':>9s} {'then':>9s} {'now/then':>9s}  goal")
+    for name, a, b, goal in rows:
+        bs = f"{b:9.3f}" if b else f"{'-':>9s}"
+        rs = f"{a / b:9.2f}" if b else f"{'-':>9s}"
+        print(f"{name:58s} {a:9.3f} {bs} {rs}  {goal}")
+    print(
+        f"  seed 1 set now: checkerboards {now['seed1_checkerboards_s']:.1f} s + stripes "
+        f"{now['seed1_stripes_s']:.1f} s; Zhang {now['zhang_ms']:.1f} ms vs OpenCV "
+        f"{now['opencv_ms']:.1f} ms"
+    )
+    print("  per-frame time by stage (s), this tree:")
+    for kind in ("checkerboard", "stripe"):
+        for size in ("348x260", "1392x1040"):
+            st = now.get(f"{kind}_{size}_stages") or {}
+            total = now[f"{kind}_{size}_s"]
+            parts = ", ".join(f"{k} {v:.3f}" for k, v in sorted(st.items(), key=lambda x: -x[1]))
+            other = total - sum(st.values())
+            print(f"    {kind} {size}: total {total:.3f}: {parts}, other {other:.3f}")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser()
     ap.add_argument(
@@ -156,6 +326,16 @@ def main() -> None:
     )
     ap.add_argument("--quick", action="store_true", help="skip the seed-1 set and stripes")
     ap.add_argument("--no-checkerboard", action="store_true", help="skip the checkerboard noise")
+    ap.add_argument(
+        "--throughput",
+        action="store_true",
+        help="only the throughput table (seed 1 set, frames by size and stage, Zhang/OpenCV)",
+    )
+    ap.add_argument(
+        "--against",
+        metavar="REV",
+        help="with --throughput: also measure git revision REV (e.g. the previous main)",
+    )
     args = ap.parse_args()
     from boresim.render.checkerboard import EDGE_SPP
     from boresim.render.stripe import BAND_SPP
@@ -163,6 +343,9 @@ def main() -> None:
 
     variant = choose_variant()
     print("versions:", versions(variant))
+    if args.throughput:
+        throughput(variant, args.against)
+        return
     preset = _seed1_scene().render.spp
     runs = [] if args.no_checkerboard else [(preset, EDGE_SPP)] + [(s, None) for s in args.spp]
     for spp, edge_spp in runs:

@@ -139,7 +139,7 @@ def step_check(ctx: DemoContext) -> Section:
     notes.append("worst frame of each figure; thresholds in docs/check.md")
     return Section(
         "Truth against image (boresim check)",
-        ["dataset", "frames", "n", "worst figures", "verdict"],
+        ["dataset", "kind", "frames", "worst figures", "verdict"],
         rows,
         notes,
     )

@@ -27,6 +27,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boresim.camera import CameraModel
+from boresim.render import profile
 from boresim.render.camera import render_pixels
 from boresim.render.frames import FrameSpec, RenderedFrame
 from boresim.render.radiometry import radiance_to_photons
@@ -372,30 +373,38 @@ class CheckerboardSource:
         T = pose.matrix()
         spp = int(spec.params.get("spp", scene.render.spp))
         exposure_s = float(spec.params.get("exposure_s", scene.camera.exposure_s))
-        truth = checkerboard_truth(board, scene.camera.model(), T)
+        with profile.stage("truth"):
+            truth = checkerboard_truth(board, scene.camera.model(), T)
         in_view = bool(truth["visible"].any())
         if not in_view:
             log.warning("%s: the checkerboard shows no corner in the image", spec.id)
-        mscene = mi.load_dict(self.scene_dict(scene, spec, mi))
-        radiance = np.array(mi.render(mscene, spp=spp), dtype=np.float64)
+        with profile.stage("scene_dict"):
+            d = self.scene_dict(scene, spec, mi)
+        with profile.stage("load_dict"):
+            mscene = mi.load_dict(d)
+        with profile.stage("kernel"):
+            radiance = np.array(mi.render(mscene, spp=spp), dtype=np.float64)
         if radiance.ndim == 3:
             radiance = radiance.mean(axis=-1)
         n_edge = 0
         edge_spp = int(self.edge_spp or 0)
         if edge_spp > spp:
-            edge = edge_pixel_mask(board, scene.camera.model(), T) | ~self._pure(scene, radiance)
+            with profile.stage("second_pass_mask"):
+                edge = edge_pixel_mask(board, scene.camera.model(), T)
+                edge |= ~self._pure(scene, radiance)
             n_edge = int(edge.sum())
             if n_edge:
-                radiance[edge] = render_pixels(
-                    mi,
-                    mscene,
-                    scene.camera,
-                    np.eye(4),
-                    edge,
-                    edge_spp,
-                    seed=int(spec.params.get("render_seed", 0)),
-                    sampler=EDGE_SAMPLER,
-                )
+                with profile.stage("second_pass"):
+                    radiance[edge] = render_pixels(
+                        mi,
+                        mscene,
+                        scene.camera,
+                        np.eye(4),
+                        edge,
+                        edge_spp,
+                        seed=int(spec.params.get("render_seed", 0)),
+                        sampler=EDGE_SAMPLER,
+                    )
         L_env, wavelength_nm = self.light(scene)
         photons = radiance_to_photons(radiance, scene.camera, wavelength_nm, exposure_s)
         meta = {

@@ -29,6 +29,7 @@ import numpy as np
 import boresim
 from boresim.dataset import Dataset, DatasetWriter, camera_json, open_dataset
 from boresim.provenance import git_sha
+from boresim.render import profile
 from boresim.render.frames import FrameSource, FrameSpec
 from boresim.render.noise import apply_sensor_noise, noise_free_dn
 from boresim.scene import Checkerboard, Scene, StepTarget, scene_to_dict
@@ -174,10 +175,11 @@ def render_dataset(
         log.info("rendering %s (%d/%d)", spec.id, n, total)
         frame = src.render(scene, spec, variant)
         exposure_s = float(frame.meta.get("exposure_s", scene.camera.exposure_s))
-        if scene.render.sensor_noise:
-            image = apply_sensor_noise(frame.photons, sensor, exposure_s, rng)
-        else:
-            image = noise_free_dn(frame.photons, sensor, exposure_s)
+        with profile.stage("noise"):
+            if scene.render.sensor_noise:
+                image = apply_sensor_noise(frame.photons, sensor, exposure_s, rng)
+            else:
+                image = noise_free_dn(frame.photons, sensor, exposure_s)
         meta = {
             "kind": spec.kind,
             **frame.meta,
@@ -185,7 +187,8 @@ def render_dataset(
             "render_seed": int(spec.params["render_seed"]),
             "variant": variant,
         }
-        writer.write_frame(spec.id, image, frame.truth, meta)
+        with profile.stage("write"):
+            writer.write_frame(spec.id, image, frame.truth, meta)
         report.rendered.append(spec.id)
         if progress:
             progress(n, total, spec.id, "rendered")

@@ -54,6 +54,7 @@ from numpy.typing import NDArray
 from boresim.camera import CameraModel
 from boresim.geom import clip_halfspace
 from boresim.render import probe as P
+from boresim.render import profile
 from boresim.render.camera import render_pixels
 from boresim.render.frames import FrameSpec, RenderedFrame
 from boresim.scene import CalibrationCylinder, Laser, Probe, RifledBore, Scene
@@ -715,41 +716,50 @@ class StripeSource:
         Tb = P.T_bore_probe(station)
         _check_probe_in_bore(part, probe, Tb)
         optics = station_optics(probe, laser, part, Tb)
-        mesh = self.part_mesh(scene, Tb)
-        truth = stripe_truth(scene, optics, mesh, defects=self.has_cad_mesh)
+        with profile.stage("mesh"):
+            mesh = self.part_mesh(scene, Tb)
+        with profile.stage("truth"):
+            truth = stripe_truth(scene, optics, mesh, defects=self.has_cad_mesh)
         n_pts = int(np.isfinite(truth["stripe_px"][..., 1]).sum())
         if n_pts == 0:
             raise RenderError(
                 f"{spec.id}: the laser sheet meets the wall nowhere the camera sees "
                 f"(station z = {station.z_mm} mm)"
             )
-        coverage = camera_coverage(probe, scene.camera)
+        with profile.stage("coverage"):
+            coverage = camera_coverage(probe, scene.camera)
         truth["mask"] = coverage > 0.5
         spp = int(spec.params.get("spp", scene.render.spp))
         exposure_s = float(spec.params.get("exposure_s", scene.camera.exposure_s))
         mi = set_variant(variant)
-        tex = laser_texture(probe, laser, optics.working_distance_mm)
-        d = self.scene_dict(scene, spec, mi, optics, mesh, tex, spp)
-        mscene = mi.load_dict(d)
-        radiance = np.array(mi.render(mscene, spp=spp), dtype=np.float64)
+        with profile.stage("texture"):
+            tex = laser_texture(probe, laser, optics.working_distance_mm)
+        with profile.stage("scene_dict"):
+            d = self.scene_dict(scene, spec, mi, optics, mesh, tex, spp)
+        with profile.stage("load_dict"):
+            mscene = mi.load_dict(d)
+        with profile.stage("kernel"):
+            radiance = np.array(mi.render(mscene, spp=spp), dtype=np.float64)
         if radiance.ndim == 3:
             radiance = radiance.mean(axis=-1)
         band_spp = int(self.band_spp or 0)
         n_band = 0
         if band_spp > spp:
-            band = self.band_mask(radiance, truth["stripe_px"], coverage)
+            with profile.stage("second_pass_mask"):
+                band = self.band_mask(radiance, truth["stripe_px"], coverage)
             n_band = int(band.sum())
             if n_band:
-                radiance[band] = render_pixels(
-                    mi,
-                    mscene,
-                    scene.camera,
-                    optics.T_bore_cam_v,
-                    band,
-                    band_spp,
-                    seed=int(spec.params.get("render_seed", scene.seed)),
-                    sampler=BAND_SAMPLER,
-                )
+                with profile.stage("second_pass"):
+                    radiance[band] = render_pixels(
+                        mi,
+                        mscene,
+                        scene.camera,
+                        optics.T_bore_cam_v,
+                        band,
+                        band_spp,
+                        seed=int(spec.params.get("render_seed", scene.seed)),
+                        sampler=BAND_SAMPLER,
+                    )
         radiance *= coverage * probe.camera_mirror.reflectance
         photons = radiance_to_photons(radiance, scene.camera, laser.wavelength_nm, exposure_s)
         meta = {
