@@ -118,8 +118,12 @@ def _drot_all(r: Array) -> tuple[Array, Array]:
     """R(r) (V, 3, 3) and dR/dr_k (V, 3, 3, 3) [v, k, :, :] of V rotation vectors
     (Gallego & Yezzi 2015, Eq. 9: dR/dr_k = (r_k [r]× + [r × (I − R) e_k]×) R / |r|²)."""
     r = np.asarray(r, dtype=np.float64).reshape(-1, 3)
-    R = np.stack([rodrigues(v) for v in r])
     th2 = np.einsum("vi,vi->v", r, r)
+    th = np.sqrt(th2)
+    safe = np.where(th < 1e-15, 1.0, th)
+    K = _hat(r / safe[:, None])
+    sin, cos = np.sin(th)[:, None, None], np.cos(th)[:, None, None]
+    R = np.eye(3)[None] + sin * K + (1.0 - cos) * (K @ K)  # Rodrigues, as transforms.rodrigues
     eye = np.eye(3)
     dR = np.empty((len(r), 3, 3, 3))
     small = th2 < 1e-16
@@ -162,6 +166,16 @@ class _Layout:
             X, q, view, obs.n_views, np.asarray(free_intr, bool), np.asarray(free_pose, bool)
         )
 
+    def sum_by_view(self, a: Array) -> Array:
+        """Sum per-point rows ``a`` (N, ...) over each view's points: (V, ...)."""
+        counts = np.bincount(self.view, minlength=self.n_views)
+        if counts.all() and np.all(np.diff(self.view) >= 0):
+            starts = np.concatenate([[0], np.cumsum(counts)[:-1]])
+            return np.asarray(np.add.reduceat(a, starts, axis=0))
+        out = np.zeros((self.n_views, *a.shape[1:]))
+        np.add.at(out, self.view, a)
+        return out
+
     @property
     def n_free(self) -> int:
         return int(self.free_intr.sum() + self.free_pose.sum() * self.n_views)
@@ -196,7 +210,7 @@ def project_with_jacobian(
     fx, fy, _cx, _cy, skew = intr[:5]
     dist = intr[5:10]
     Rs, dRs = _drot_all(poses[:, :3])
-    P = np.einsum("nij,nj->ni", Rs[view], X) + poses[view, 3:6]
+    P = (Rs[view] @ X[:, :, None])[:, :, 0] + poses[view, 3:6]
     z = P[:, 2]
     xy = P[:, :2] / z[:, None]
     xyd = distort_normalized(xy, dist)
@@ -206,7 +220,6 @@ def project_with_jacobian(
     n = len(X)
     x, y = xy[:, 0], xy[:, 1]
     r2 = x * x + y * y
-    A = np.array([[fx, skew], [0.0, fy]])
     # d(xd, yd)/d(k1, k2, p1, p2, k3)
     dd = np.empty((n, 2, 5))
     dd[:, 0, 0], dd[:, 1, 0] = x * r2, y * r2
@@ -220,7 +233,8 @@ def project_with_jacobian(
     J_intr[:, 0, 2] = 1.0
     J_intr[:, 1, 3] = 1.0
     J_intr[:, 0, 4] = xyd[:, 1]
-    J_intr[:, :, 5:10] = np.einsum("ij,njk->nik", A, dd)
+    J_intr[:, 0, 5:10] = fx * dd[:, 0] + skew * dd[:, 1]  # A @ dd, A = [[fx, skew], [0, fy]]
+    J_intr[:, 1, 5:10] = fy * dd[:, 1]
     # chain: uv <- xyd <- xy <- P <- (r, t)
     Jd = _distort_jacobian(xy, dist)  # (N, 2, 2)
     dxy_dP = np.zeros((n, 2, 3))
@@ -228,8 +242,12 @@ def project_with_jacobian(
     dxy_dP[:, 1, 1] = 1.0 / z
     dxy_dP[:, 0, 2] = -x / z
     dxy_dP[:, 1, 2] = -y / z
-    duv_dP = np.einsum("ij,njk,nkl->nil", A, Jd, dxy_dP)  # (N, 2, 3)
-    dP_dr = np.einsum("nkij,nj->nik", dRs[view], X)  # (N, 3, 3): [:, :, k] = dR/dr_k X
+    M = Jd @ dxy_dP  # (N, 2, 3)
+    duv_dP = np.empty_like(M)
+    duv_dP[:, 0] = fx * M[:, 0] + skew * M[:, 1]
+    duv_dP[:, 1] = fy * M[:, 1]
+    # (N, 3, 3): [:, :, k] = dR/dr_k X
+    dP_dr = (dRs[view] @ X[:, None, :, None])[..., 0].transpose(0, 2, 1)
     J_pose = np.concatenate([duv_dP @ dP_dr, duv_dP], axis=2)
     return uv, J_intr, J_pose
 
@@ -272,20 +290,20 @@ def _normal_equations(lay: _Layout, intr: Array, poses: Array) -> tuple[Array, A
     n = ni + npf * V
     H = np.zeros((n, n))
     g = np.zeros(n)
-    H[:ni, :ni] = np.einsum("nai,naj->ij", Ji, Ji)
-    g[:ni] = np.einsum("nai,na->i", Ji, res)
+    Ji2 = Ji.reshape(2 * len(Ji), ni)
+    r2 = res.ravel()
+    H[:ni, :ni] = Ji2.T @ Ji2
+    g[:ni] = Ji2.T @ r2
     if npf:
-        B = np.zeros((V, ni, npf))
-        D = np.zeros((V, npf, npf))
-        gp = np.zeros((V, npf))
-        np.add.at(B, lay.view, np.einsum("nai,naj->nij", Ji, Jp))
-        np.add.at(D, lay.view, np.einsum("nai,naj->nij", Jp, Jp))
-        np.add.at(gp, lay.view, np.einsum("nai,na->ni", Jp, res))
+        # per-point products summed over each view's (contiguous) points
+        JpT = Jp.transpose(0, 2, 1)
+        B = lay.sum_by_view(Ji.transpose(0, 2, 1) @ Jp)
+        D = lay.sum_by_view(JpT @ Jp)
+        gp = lay.sum_by_view((JpT @ res[:, :, None])[:, :, 0])
         H[:ni, ni:] = B.transpose(1, 0, 2).reshape(ni, V * npf)
         H[ni:, :ni] = H[:ni, ni:].T
-        for v in range(V):
-            sl = slice(ni + v * npf, ni + (v + 1) * npf)
-            H[sl, sl] = D[v]
+        idx = ni + np.arange(V)[:, None] * npf + np.arange(npf)[None, :]  # (V, npf)
+        H[idx[:, :, None], idx[:, None, :]] = D
         g[ni:] = gp.ravel()
     return res.ravel(), g, H
 
