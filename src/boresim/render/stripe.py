@@ -286,7 +286,28 @@ class LaserTexture:
         return math.degrees(2.0 * math.atan(self.half_x))
 
 
+#: laser textures kept per (probe, laser, working distance): the same for every station.
+_TEXTURE_CACHE_SIZE = 4
+_texture_cache: dict[tuple[str, str, float, int], LaserTexture] = {}
+
+
 def laser_texture(probe: Probe, laser: Laser, D_mm: float, supersample: int = 2) -> LaserTexture:
+    """The sheet texture (:func:`build_laser_texture`), cached: it depends on the probe, the
+    laser and the working distance only, not on the station. Callers must not modify it
+    (Mitsuba's Bitmap takes only writeable arrays, so it is not flagged read-only)."""
+    key = (probe.model_dump_json(), laser.model_dump_json(), float(D_mm), int(supersample))
+    hit = _texture_cache.get(key)
+    if hit is None:
+        hit = build_laser_texture(probe, laser, D_mm, supersample)
+        if len(_texture_cache) >= _TEXTURE_CACHE_SIZE:
+            _texture_cache.pop(next(iter(_texture_cache)))
+        _texture_cache[key] = hit
+    return hit
+
+
+def build_laser_texture(
+    probe: Probe, laser: Laser, D_mm: float, supersample: int = 2
+) -> LaserTexture:
     """Build the sheet texture: Gaussian profiles across, uniform along, aperture-masked."""
     sigma = laser.thickness_mm / 4.0 / D_mm
     tan_a = np.tan(P.sheet_angles_rad(laser, D_mm))
