@@ -197,6 +197,22 @@ def dataset_time(scene, keep=None, stages=False):
 
 
 out = {}
+# calibration first, in a fresh process (before Mitsuba and Dr.Jit start their threads)
+from boresim.calib import calibrate_opencv, calibrate_zhang
+from boresim.calib.presets import seed1_setup
+from boresim.calib import synthesize
+rng = np.random.default_rng(7)
+s = seed1_setup(rng)
+obs = [synthesize(s.camera, s.object_points, s.T_cam_target, 0.2, rng) for _ in range(10)]
+calibrate_zhang(obs[0]); calibrate_opencv(obs[0])
+best_own = best_cv = float("inf")
+for _ in range(3):  # the best of three passes over the same 10 point sets, interleaved
+    own = cv = 0.0
+    for o in obs:
+        t = time.perf_counter(); calibrate_zhang(o); own += time.perf_counter() - t
+        t = time.perf_counter(); calibrate_opencv(o); cv += time.perf_counter() - t
+    best_own, best_cv = min(best_own, own), min(best_cv, cv)
+out["zhang_ms"], out["opencv_ms"] = 1e3 * best_own / len(obs), 1e3 * best_cv / len(obs)
 for name, path in (("checkerboard", cb), ("stripe", cyl)):
     base = load_scene(path)
     dataset_time(with_image_scale(base, 0.25), keep=[0])  # compile the kernels
@@ -209,19 +225,6 @@ for name, path in (("checkerboard", cb), ("stripe", cyl)):
         out[f"{name}_{w}x{h}_stages"] = {k: v / n for k, v in rec.items()}
 for name, path in (("seed1_checkerboards_s", cb), ("seed1_stripes_s", cyl)):
     out[name] = dataset_time(load_scene(path))[0]
-sys.path.insert(0, str(repo / "benchmarks"))
-from boresim.calib import calibrate_opencv, calibrate_zhang
-from boresim.calib.presets import seed1_setup
-from boresim.calib import synthesize
-rng = np.random.default_rng(7)
-s = seed1_setup(rng)
-obs = [synthesize(s.camera, s.object_points, s.T_cam_target, 0.2, rng) for _ in range(10)]
-calibrate_zhang(obs[0]); calibrate_opencv(obs[0])
-own = cv = 0.0
-for o in obs:
-    t = time.perf_counter(); calibrate_zhang(o); own += time.perf_counter() - t
-    t = time.perf_counter(); calibrate_opencv(o); cv += time.perf_counter() - t
-out["zhang_ms"], out["opencv_ms"] = 1e3 * own / len(obs), 1e3 * cv / len(obs)
 print(json.dumps(out))
 """
 

@@ -222,14 +222,17 @@ def edge_pixel_mask(
     board: Checkerboard,
     model: CameraModel,
     T_cam_target: NDArray[np.float64],
-    spacing_px: float = 0.05,
+    spacing_px: float = 0.1,
     margin_px: float = 0.06,
 ) -> NDArray[np.bool_]:
     """(H, W) bool: pixels whose square meets a projected board edge (analytic).
 
     Each edge is sampled in the target plane at about ``spacing_px`` in the image, and
     every pixel within ``margin_px`` (> ``spacing_px``/2) of a sample is marked, so a pixel
-    the edge curve crosses is marked whatever the distortion and perspective.
+    the edge curve crosses is marked whatever the distortion and perspective. (The margin
+    box, 2·margin < 1 px wide, meets a pixel only at one of its corners, so testing the four
+    corners marks every pixel it meets. 0.1 px sampling halves the cost of 0.05 px; the
+    extra pixels it may mark are pure ones, whose radiance is exact at any spp.)
     """
     w, h = model.image_size
     mask = np.zeros((h, w), dtype=bool)

@@ -11,7 +11,8 @@ its id, split into the renderer's sampler seed and the sensor-noise generator, s
 is bit-for-bit reproducible and independent of the order or subset of frames rendered.
 
 Frames are rendered one after another in this process (one render per process, DESIGN.md
-§4); Dr.Jit uses all cores for each frame.
+§4); Dr.Jit uses all cores for each frame. A writer thread applies the sensor noise to frame n
+and writes it while frame n + 1 renders (Mitsuba runs with the GIL released).
 """
 
 from __future__ import annotations
@@ -20,6 +21,7 @@ import hashlib
 import importlib
 import logging
 from collections.abc import Callable, Sequence
+from concurrent.futures import Future, ThreadPoolExecutor
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -164,16 +166,9 @@ def render_dataset(
     )
     report = RenderReport(variant=variant)
     total = len(specs)
-    for n, (src, spec) in enumerate(specs, start=1):
-        if writer.has_frame(spec.id):
-            report.skipped.append(spec.id)
-            if progress:
-                progress(n, total, spec.id, "skipped")
-            continue
-        render_seed, rng = frame_seeds(scene.seed, spec.id)
-        spec.params.setdefault("render_seed", render_seed)
-        log.info("rendering %s (%d/%d)", spec.id, n, total)
-        frame = src.render(scene, spec, variant)
+
+    def finish(frame: Any, spec: FrameSpec, rng: np.random.Generator) -> None:
+        """Sensor noise and the atomic write of one rendered frame (in the writer thread)."""
         exposure_s = float(frame.meta.get("exposure_s", scene.camera.exposure_s))
         with profile.stage("noise"):
             if scene.render.sensor_noise:
@@ -189,9 +184,30 @@ def render_dataset(
         }
         with profile.stage("write"):
             writer.write_frame(spec.id, image, frame.truth, meta)
-        report.rendered.append(spec.id)
-        if progress:
-            progress(n, total, spec.id, "rendered")
+
+    # Noise and writing of frame n overlap the render of frame n + 1 in one writer thread
+    # (frames are written in order; at most one is in flight, so an error surfaces at the
+    # next frame and an interrupt still lets the pending frame finish whole).
+    pending: Future[None] | None = None
+    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="boresim-write") as pool:
+        for n, (src, spec) in enumerate(specs, start=1):
+            if writer.has_frame(spec.id):
+                report.skipped.append(spec.id)
+                if progress:
+                    progress(n, total, spec.id, "skipped")
+                continue
+            render_seed, rng = frame_seeds(scene.seed, spec.id)
+            spec.params.setdefault("render_seed", render_seed)
+            log.info("rendering %s (%d/%d)", spec.id, n, total)
+            frame = src.render(scene, spec, variant)
+            if pending is not None:
+                pending.result()
+            pending = pool.submit(finish, frame, spec, rng)
+            report.rendered.append(spec.id)
+            if progress:
+                progress(n, total, spec.id, "rendered")
+        if pending is not None:
+            pending.result()
     return report
 
 
