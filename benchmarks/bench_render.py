@@ -181,23 +181,42 @@ def geometry(scene):
 
 
 def dataset_time(scene, keep=None, stages=False):
+    # (seconds in all, median seconds between frames, frames, stage seconds per frame)
     g = geometry(scene)
     srcs = default_sources(scene, g)
     if keep is not None:
         srcs = [Subset(s, keep) for s in srcs]
+    stamps = []
     with tempfile.TemporaryDirectory() as d:
         t = time.perf_counter()
+        stamps.append(t)
+        kw = dict(sources=srcs, geometry=g, variant=variant,
+                  progress=lambda *a: stamps.append(time.perf_counter()))
         if stages and profile is not None:
             with profile.recording() as rec:
-                rep = render_dataset(scene, d, sources=srcs, geometry=g, variant=variant)
+                rep = render_dataset(scene, d, **kw)
         else:
             rec = {}
-            rep = render_dataset(scene, d, sources=srcs, geometry=g, variant=variant)
-        return time.perf_counter() - t, len(rep.rendered), rec
+            rep = render_dataset(scene, d, **kw)
+        total = time.perf_counter() - t
+    n = len(rep.rendered)
+    return total, float(np.median(np.diff(stamps))), n, {k: v / n for k, v in rec.items()}
 
 
 out = {}
-# calibration first, in a fresh process (before Mitsuba and Dr.Jit start their threads)
+for name, path in (("checkerboard", cb), ("stripe", cyl)):
+    base = load_scene(path)
+    dataset_time(with_image_scale(base, 0.25), keep=[0])  # compile the kernels
+    for scale in (0.25, 0.5, 1.0):
+        scene = with_image_scale(base, scale) if scale != 1 else base
+        dataset_time(scene, keep=[1])  # warm caches of this size
+        _, per_frame, n, rec = dataset_time(scene, keep=list(range(2, 9)), stages=True)
+        w, h = scene.camera.image_size
+        out[f"{name}_{w}x{h}_s"] = per_frame
+        out[f"{name}_{w}x{h}_stages"] = rec
+for name, path in (("seed1_checkerboards_s", cb), ("seed1_stripes_s", cyl)):
+    out[name] = dataset_time(load_scene(path))[0]
+# calibration last: OpenCV's worker threads slowed the renders that followed them
 from boresim.calib import calibrate_opencv, calibrate_zhang
 from boresim.calib.presets import seed1_setup
 from boresim.calib import synthesize
@@ -205,26 +224,18 @@ rng = np.random.default_rng(7)
 s = seed1_setup(rng)
 obs = [synthesize(s.camera, s.object_points, s.T_cam_target, 0.2, rng) for _ in range(10)]
 calibrate_zhang(obs[0]); calibrate_opencv(obs[0])
-best_own = best_cv = float("inf")
-for _ in range(3):  # the best of three passes over the same 10 point sets, interleaved
-    own = cv = 0.0
-    for o in obs:
-        t = time.perf_counter(); calibrate_zhang(o); own += time.perf_counter() - t
-        t = time.perf_counter(); calibrate_opencv(o); cv += time.perf_counter() - t
-    best_own, best_cv = min(best_own, own), min(best_cv, cv)
-out["zhang_ms"], out["opencv_ms"] = 1e3 * best_own / len(obs), 1e3 * best_cv / len(obs)
-for name, path in (("checkerboard", cb), ("stripe", cyl)):
-    base = load_scene(path)
-    dataset_time(with_image_scale(base, 0.25), keep=[0])  # compile the kernels
-    for scale in (0.25, 0.5, 1.0):
-        scene = with_image_scale(base, scale) if scale != 1 else base
-        dataset_time(scene, keep=[1])  # warm caches of this size
-        dt, n, rec = dataset_time(scene, keep=[2, 3, 4], stages=True)
-        w, h = scene.camera.image_size
-        out[f"{name}_{w}x{h}_s"] = dt / n
-        out[f"{name}_{w}x{h}_stages"] = {k: v / n for k, v in rec.items()}
-for name, path in (("seed1_checkerboards_s", cb), ("seed1_stripes_s", cyl)):
-    out[name] = dataset_time(load_scene(path))[0]
+def best_ms(fn):
+    # the best of three passes over the same 10 point sets; each method in its own loop,
+    # since a method's time depends on what ran just before it (thread pools, caches)
+    best = float("inf")
+    for _ in range(3):
+        t = time.perf_counter()
+        for o in obs:
+            fn(o)
+        best = min(best, time.perf_counter() - t)
+    return 1e3 * best / len(obs)
+out["opencv_ms"] = best_ms(calibrate_opencv)
+out["zhang_ms"] = best_ms(calibrate_zhang)
 print(json.dumps(out))
 """
 
@@ -308,7 +319,8 @@ def throughput(variant: str, against: str | None) -> None:
         f"{now['seed1_stripes_s']:.1f} s; Zhang {now['zhang_ms']:.1f} ms vs OpenCV "
         f"{now['opencv_ms']:.1f} ms"
     )
-    print("  per-frame time by stage (s), this tree:")
+    print("  per-frame time by stage (s, mean over the frames; noise and write run in the")
+    print("  writer thread, overlapping the next frame's render), this tree:")
     for kind in ("checkerboard", "stripe"):
         for size in ("348x260", "1392x1040"):
             st = now.get(f"{kind}_{size}_stages") or {}
