@@ -326,8 +326,9 @@ def throughput(variant: str, against: str | None) -> None:
             st = now.get(f"{kind}_{size}_stages") or {}
             total = now[f"{kind}_{size}_s"]
             parts = ", ".join(f"{k} {v:.3f}" for k, v in sorted(st.items(), key=lambda x: -x[1]))
-            other = total - sum(st.values())
-            print(f"    {kind} {size}: total {total:.3f}: {parts}, other {other:.3f}")
+            # noise and write run in the writer thread, overlapping the next render
+            other = total - sum(v for k, v in st.items() if k not in ("noise", "write"))
+            print(f"    {kind} {size}: interval {total:.3f}: {parts}, other {other:.3f}")
 
 
 def main() -> None:

@@ -104,6 +104,39 @@ def test_interrupted_render_leaves_complete_frames_and_resumes(tmp_path, variant
     assert all(np.array_equal(a[k], b[k]) for k in b)
 
 
+def test_a_failed_write_is_reported_and_not_counted(tmp_path, variant, monkeypatch):
+    """Noise and writing run in a writer thread: a frame whose write fails is neither
+    reported as rendered nor left behind, and the error surfaces before more work."""
+    from boresim.dataset import DatasetWriter
+
+    scene = checkerboard_scene(n_poses=4)
+    real = DatasetWriter.write_frame
+
+    def write(self, frame_id, *a, **k):  # type: ignore[no-untyped-def]
+        if frame_id == "checkerboard-0001":
+            raise OSError("simulated full disk")
+        return real(self, frame_id, *a, **k)
+
+    monkeypatch.setattr(DatasetWriter, "write_frame", write)
+    seen: list[tuple[str, str]] = []
+    src = CheckerboardSource()
+    calls = {"n": 0}
+    render = src.render
+
+    def counted(*a):  # type: ignore[no-untyped-def]
+        calls["n"] += 1
+        return render(*a)
+
+    monkeypatch.setattr(src, "render", counted)
+    with pytest.raises(OSError, match="full disk"):
+        render_dataset(
+            scene, tmp_path / "ds", sources=[src], progress=lambda n, t, f, s: seen.append((f, s))
+        )
+    assert seen == [("checkerboard-0000", "rendered")]
+    assert calls["n"] <= 3  # at most the frame after the failed one was rendered
+    assert [f["id"] for f in open_dataset(tmp_path / "ds").frames] == ["checkerboard-0000"]
+
+
 def test_cli_render(tmp_path, variant):
     scene = checkerboard_scene(n_poses=1)
     path = tmp_path / "scene.toml"

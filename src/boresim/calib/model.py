@@ -320,16 +320,28 @@ def _levenberg_marquardt(
     lay: _Layout, intr0: Array, poses0: Array, max_iterations: int
 ) -> _LMResult:
     """Levenberg–Marquardt on the normal equations, with Marquardt's diagonal scaling
-    (as MINPACK's ``x_scale="jac"``) and Nielsen's damping update; stops on the relative
-    cost reduction, step or gradient tolerances of :mod:`boresim.calib.tolerances`."""
+    (as MINPACK's ``x_scale="jac"``) and Nielsen's damping update.
+
+    Stops as MINPACK's ``lmder`` does, with the tolerances of
+    :mod:`boresim.calib.tolerances`: the gradient's largest cosine with the residual,
+    ``max_j |g_j| / (√H_jj · ‖r‖)``, below ``gtol``; or both the actual and the predicted
+    relative reduction of the cost below ``ftol``; or a step below ``xtol`` relative to
+    ``x``. The reduction and step tests also apply to a rejected step, so a run already at
+    the floating-point floor of its optimum ends as converged, not as a failure.
+    """
     x = lay.pack(intr0, poses0)
     r, g, H = _normal_equations(lay, *lay.unpack(x, intr0, poses0))
     cost = 0.5 * float(r @ r)
     diag = np.maximum(np.diag(H), 1e-30)
     mu, nu = 1e-3, 2.0
-    for it in range(1, max_iterations + 1):
-        if float(np.max(np.abs(g))) <= tol.LSQ_GTOL * max(1.0, cost):
-            return _LMResult(x, it, True, "gradient below tolerance")
+    for it in range(max_iterations):
+        norm_r = float(np.sqrt(2.0 * cost))
+        if (
+            norm_r == 0.0
+            or float(np.max(np.abs(g) / (np.sqrt(np.maximum(np.diag(H), 1e-300)) * norm_r)))
+            <= tol.LSQ_GTOL
+        ):
+            return _LMResult(x, it, True, "gradient orthogonal to the residuals")
         scale = np.maximum(diag, np.diag(H))
         try:
             step = np.linalg.solve(H + mu * np.diag(scale), -g)
@@ -340,23 +352,29 @@ def _levenberg_marquardt(
         cost_new = 0.5 * float(r_new @ r_new)
         predicted = 0.5 * float(step @ (mu * scale * step - g))
         rho = (cost - cost_new) / predicted if predicted > 0 else -1.0
-        if not np.isfinite(cost_new) or rho <= 0:
-            mu *= nu
-            nu *= 2.0
-            if mu > 1e30:
-                return _LMResult(x, it, False, "no step reduces the cost")
-            continue
         small_step = float(np.linalg.norm(step)) <= tol.LSQ_XTOL * (
             float(np.linalg.norm(x)) + tol.LSQ_XTOL
         )
-        small_gain = cost - cost_new <= tol.LSQ_FTOL * cost
+        small_gain = (
+            np.isfinite(cost_new)
+            and abs(cost - cost_new) <= tol.LSQ_FTOL * cost
+            and predicted <= tol.LSQ_FTOL * cost
+        )
+        if not np.isfinite(cost_new) or rho <= 0:
+            if small_step or small_gain:
+                return _LMResult(x, it + 1, True, "converged (no smaller cost to find)")
+            mu *= nu
+            nu *= 2.0
+            if mu > 1e30:
+                return _LMResult(x, it + 1, False, "no step reduces the cost")
+            continue
         x, cost = x_new, cost_new
         r, g, H = _normal_equations(lay, *lay.unpack(x, intr0, poses0))
         diag = np.maximum(diag, np.diag(H))
         mu *= max(1.0 / 3.0, 1.0 - (2.0 * rho - 1.0) ** 3)
         nu = 2.0
         if small_step or small_gain:
-            return _LMResult(x, it, True, "converged")
+            return _LMResult(x, it + 1, True, "converged")
     return _LMResult(x, max_iterations, False, "iteration limit reached")
 
 

@@ -231,8 +231,8 @@ def edge_pixel_mask(
     every pixel within ``margin_px`` (> ``spacing_px``/2) of a sample is marked, so a pixel
     the edge curve crosses is marked whatever the distortion and perspective. (The margin
     box, 2·margin < 1 px wide, meets a pixel only at one of its corners, so testing the four
-    corners marks every pixel it meets. 0.1 px sampling halves the cost of 0.05 px; the
-    extra pixels it may mark are pure ones, whose radiance is exact at any spp.)
+    corners marks every pixel it meets. 0.1 px sampling halves the cost of 0.05 px and marks
+    fewer pixels beyond the crossed ones; those are pure, exact at any spp.)
     """
     w, h = model.image_size
     mask = np.zeros((h, w), dtype=bool)

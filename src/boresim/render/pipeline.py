@@ -185,29 +185,47 @@ def render_dataset(
         with profile.stage("write"):
             writer.write_frame(spec.id, image, frame.truth, meta)
 
-    # Noise and writing of frame n overlap the render of frame n + 1 in one writer thread
-    # (frames are written in order; at most one is in flight, so an error surfaces at the
-    # next frame and an interrupt still lets the pending frame finish whole).
-    pending: Future[None] | None = None
+    # Noise and writing of frame n overlap the render of frame n + 1 in one writer thread.
+    # Frames are written in order and at most one is in flight; a frame is reported (and
+    # counted as rendered) only once its files are on disk, a failed write surfaces before
+    # the next render starts, and an interrupt still lets the pending frame finish whole.
+    pending: tuple[Future[None], int, str] | None = None
+
+    def settle() -> None:
+        nonlocal pending
+        if pending is None:
+            return
+        fut, n_done, fid = pending
+        pending = None
+        fut.result()
+        report.rendered.append(fid)
+        if progress:
+            progress(n_done, total, fid, "rendered")
+
     with ThreadPoolExecutor(max_workers=1, thread_name_prefix="boresim-write") as pool:
-        for n, (src, spec) in enumerate(specs, start=1):
-            if writer.has_frame(spec.id):
-                report.skipped.append(spec.id)
-                if progress:
-                    progress(n, total, spec.id, "skipped")
-                continue
-            render_seed, rng = frame_seeds(scene.seed, spec.id)
-            spec.params.setdefault("render_seed", render_seed)
-            log.info("rendering %s (%d/%d)", spec.id, n, total)
-            frame = src.render(scene, spec, variant)
-            if pending is not None:
-                pending.result()
-            pending = pool.submit(finish, frame, spec, rng)
-            report.rendered.append(spec.id)
-            if progress:
-                progress(n, total, spec.id, "rendered")
-        if pending is not None:
-            pending.result()
+        try:
+            for n, (src, spec) in enumerate(specs, start=1):
+                if pending is not None and pending[0].done():
+                    settle()
+                if writer.has_frame(spec.id):
+                    report.skipped.append(spec.id)
+                    if progress:
+                        progress(n, total, spec.id, "skipped")
+                    continue
+                render_seed, rng = frame_seeds(scene.seed, spec.id)
+                spec.params.setdefault("render_seed", render_seed)
+                log.info("rendering %s (%d/%d)", spec.id, n, total)
+                frame = src.render(scene, spec, variant)
+                settle()
+                pending = (pool.submit(finish, frame, spec, rng), n, spec.id)
+            settle()
+        except BaseException:
+            if pending is not None:  # the error in hand wins; the write's is logged
+                try:
+                    pending[0].result()
+                except Exception:
+                    log.exception("writing frame %s failed as well", pending[2])
+            raise
     return report
 
 
