@@ -1,4 +1,4 @@
-"""Fringe projection benchmark (issue 6): accuracy against exact truth and decode speed.
+"""Fringe projection benchmark: accuracy against exact truth and decode speed.
 
 Prints, in one run:
 

@@ -1,4 +1,4 @@
-"""Fringe projection on *rendered* images (issue 6): surfaces and defocus.
+"""Fringe projection on *rendered* images: surfaces and defocus.
 
 Renders, with Mitsuba and the preset's EMVA sensor model, the seed 2 rig at a reduced scale
 (``--scale``, intrinsics scaled so that a small pixel covers ``scale²`` full ones) and prints:

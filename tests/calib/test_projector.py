@@ -1,6 +1,6 @@
 """Projector calibration, stereo and triangulation against exact synthetic truth.
 
-Set-up of issue 6: the seed 2 camera at 1/4 scale, a 1024×768 DMD, eight board poses of the
+Set-up: the seed 2 camera at 1/4 scale, a 1024×768 DMD, eight board poses of the
 seed 2 preset; fringe images of the board (printed squares modulate the albedo) with the
 preset's sensor noise, decoded by trapezoid + Gray code.
 """

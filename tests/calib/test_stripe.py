@@ -1,4 +1,4 @@
-"""Stripe centre extraction against exact synthetic stripes (issue 5; DESIGN.md §8 anchors).
+"""Stripe centre extraction against exact synthetic stripes (bounds: docs/calibration.md).
 
 Images are pixel-integrated Gaussian profiles with known sub-pixel centrelines
 (:func:`synthetic_stripe_image`), plus white Gaussian noise from a seeded generator. How
@@ -160,7 +160,7 @@ def test_methods_against_crlb_at_snr_100() -> None:
     res = {m: _stats(_noisy_errors(m, 100.0, 8, rng), crlb) for m in ("steger", "gauss_fit")}
     res.update({m: _stats(_noisy_errors(m, 100.0, 4, rng), crlb) for m in ("centroid", "gauss3")})
     bias, per_row, mean_ratio = res["steger"]
-    # Requirement of issue 5: within 1.3x of the per-row bound, bias <= 0.01 px.
+    # Requirement: within 1.3x of the per-row bound, bias <= 0.01 px.
     assert abs(bias) <= 0.01
     assert per_row <= 1.3
     assert per_row < 0.6  # rows are correlated: below the per-row bound ...

@@ -1,1 +1,1 @@
-"""Benchmarks, sweeps and the end-to-end demo (DESIGN.md §1, issue 7)."""
+"""Benchmarks, sweeps and the end-to-end demo (docs/benchmarks.md)."""

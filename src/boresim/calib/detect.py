@@ -7,7 +7,7 @@ Robustness measures, each against a measured failure:
   8 bits and sees a black image otherwise.
 - **Fast rejection first.** ``findChessboardCorners`` with ``CALIB_CB_FAST_CHECK`` returns
   in milliseconds when no board is present; without it the detector can search dark noisy
-  images for minutes (issue 4). The full search then runs only when the fast check passes;
+  images for minutes. The full search then runs only when the fast check passes;
   a large image is searched again at half size (large squares defeat the classic detector's
   morphology), and ``findChessboardCornersSB`` is the last candidate.
 - **Grid consistency.** Each refined corner is checked against the position its grid

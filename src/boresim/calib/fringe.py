@@ -29,7 +29,7 @@ Errors are flagged, not hidden: Gray/phase disagreement beyond the cell half-wid
 guard, a coarse/fine disagreement of the temporal hierarchy, and a period-jump check against
 the 8-neighbourhood. Every rejected pixel carries a reason bit in ``flags``.
 
-Synthesis (:func:`synthesize_fringe`): the test set-up of issue 6 — a camera and a projector
+Synthesis (:func:`synthesize_fringe`): the fringe tests' set-up — a camera and a projector
 (``CameraModel`` each), a surface (:class:`Plane`, :class:`Sphere`, :class:`Cylinder`) in the
 camera frame; each camera pixel's ray meets the surface, the point is projected into the
 projector, the pattern is evaluated there (optionally blurred: projector defocus, exact for

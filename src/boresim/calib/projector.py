@@ -1032,7 +1032,7 @@ SEED2_CAMERA = CameraModel.from_params(
 
 
 def seed2_rig(scale: int = 4) -> tuple[CameraModel, CameraModel, Array]:
-    """The synthetic camera–projector rig of the tests (issue 6 set-up).
+    """The synthetic camera–projector rig of the tests.
 
     The seed 2 camera scaled down by ``scale`` (pixel centres kept consistent: a pixel of
     the small image covers ``scale × scale`` pixels of the full one), a 1024×768 DMD with

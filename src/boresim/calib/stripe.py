@@ -7,7 +7,7 @@ point is ``(u, v)`` = (column, row); images are ``(H, W)`` arrays.
 
 A *scan line* is one image row (``scan="rows"``: the stripe runs roughly along the columns
 and each row crosses it) or one column (``scan="cols"``). Every method works in two passes
-(this is what makes it fast, issue 5):
+(this is what makes it fast):
 
 1. Coarse: the profile of each scan line is smoothed with a Gaussian of σ_f and its maximum
    (or, for a grating of ``n_lines`` lines, its ``n_lines`` strongest separated maxima) is
