@@ -9,8 +9,10 @@ from typing import Any
 
 import numpy as np
 import pytest
+from check_helpers import render_preset
 
 from boresim.check import CheckReport, check_dataset
+from boresim.check.thresholds import THRESHOLDS
 from boresim.cli import main
 
 
@@ -264,3 +266,41 @@ def test_a_stripe_without_truth_is_caught(preset_datasets: dict[str, Path], tmp_
     fc = next(f for f in check_dataset(ds).frames if f.frame_id == frame["id"])
     assert {g.name: g for g in fc.figures}["light_untrue"].value == 1.0
     assert not fc.ok
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    ("name", "kind", "override", "checked"),
+    [
+        ("seed1_cylinder", "stripe", "laser.power_mw=10", True),  # peak ≈ 30 × the noise
+        ("seed1_cylinder", "stripe", "laser.power_mw=2.5", False),  # ≈ 8 ×: too weak
+        ("seed1_checkerboard", "checkerboard", "camera.exposure_s=0.0002", True),  # ≈ 13 ×
+        ("seed1_checkerboard", "checkerboard", "camera.exposure_s=0.00005", False),  # ≈ 4 ×
+    ],
+)
+def test_weak_light_is_checked_within_its_noise_or_not_at_all(
+    tmp_path: Path, variant: str, name: str, kind: str, override: str, checked: bool
+) -> None:
+    """A correct truth under weak light never fails: position thresholds widen with the
+    noise the image shows, and a frame too dark to verify gets a note instead of figures."""
+    ds = render_preset(name, tmp_path / "ds", variant, {kind: (1, 3)}, [override])
+    report = check_dataset(ds)
+    assert report.ok, report.failures
+    for fc in report.frames:
+        if checked:
+            figs = {g.name: g for g in fc.figures}
+            rms = figs["stripe_rms_px" if kind == "stripe" else "corner_rms_px"]
+            assert rms.threshold > THRESHOLDS[rms.name]  # widened by the measured noise
+        else:
+            assert not fc.figures and "too weak to check" in fc.note
+    if checked:  # and a shifted truth is still caught at this light level
+        frame = _first(ds, kind)
+        field = "stripe_px" if kind == "stripe" else "corners_px"
+
+        def moved(a: np.ndarray) -> np.ndarray:
+            a = a.copy()
+            a[..., 1] += 0.5
+            return a
+
+        _edit_truth(ds, frame, **{field: moved})
+        assert frame["id"] in _failing(check_dataset(ds))

@@ -71,8 +71,17 @@ class FrameCheck:
     def ok(self) -> bool:
         return not self.problems and all(f.ok for f in self.figures)
 
-    def add(self, name: str, value: float, unit: str = "", label: str = "") -> None:
-        self.figures.append(Figure(name, float(value), THRESHOLDS[name], unit, label))
+    def add(
+        self,
+        name: str,
+        value: float,
+        unit: str = "",
+        label: str = "",
+        threshold: float | None = None,
+    ) -> None:
+        """Add a figure; ``threshold`` (noise-scaled) may only widen the table's value."""
+        limit = THRESHOLDS[name] if threshold is None else max(THRESHOLDS[name], threshold)
+        self.figures.append(Figure(name, float(value), limit, unit, label))
 
 
 @dataclass

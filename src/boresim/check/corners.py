@@ -19,6 +19,14 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from boresim.check.thresholds import (
+    CORNER_NOISE_K,
+    MIN_CHECK_SNR,
+    NOISE_BIAS_Z,
+    NOISE_RMS_Z,
+    spread,
+)
+
 if TYPE_CHECKING:
     from boresim.check import FrameCheck
     from boresim.check.files import Loaded
@@ -92,6 +100,20 @@ def saddle_points(
     return out, ok
 
 
+def _contrast_to_noise(img: NDArray[np.float64], q: NDArray[np.float64]) -> float:
+    """Median board contrast at the corners (90th − 10th percentile in a 9×9 window) over
+    the image noise (MAD of neighbour differences / √2, at least 0.5 DN)."""
+    d = np.diff(img, axis=1).ravel()
+    sigma = max(0.5, 1.4826 * float(np.median(np.abs(d - np.median(d)))) / math.sqrt(2.0))
+    h, w = img.shape
+    c = []
+    for u, v in np.rint(q).astype(np.int64):
+        if 4 <= u < w - 4 and 4 <= v < h - 4:
+            p = img[v - 4 : v + 5, u - 4 : u + 5]
+            c.append(float(np.percentile(p, 90) - np.percentile(p, 10)))
+    return float(np.median(c)) / sigma if c else 0.0
+
+
 def check_checkerboard(ld: Loaded, fc: FrameCheck) -> None:
     t = ld.truth
     q = np.asarray(t["corners_px"], dtype=np.float64)
@@ -114,14 +136,25 @@ def check_checkerboard(ld: Loaded, fc: FrameCheck) -> None:
     if not room.any():
         fc.note = f"{int(vis.sum())} corners, all within {half + 1} px of the edge"
         return
+    snr = _contrast_to_noise(ld.image, q[room])
+    if snr < MIN_CHECK_SNR:
+        fc.note = f"board contrast only {snr:.1f} × the noise: too weak to check"
+        return
     found, ok = saddle_points(ld.image, q[room], half)
     err = found - q[room]
     near = ok & (np.hypot(err[:, 0], err[:, 1]) <= FOUND_PX)
     fc.add("corners_unfound", float(np.mean(~near)))
     e = err[near]
     if len(e):
-        fc.add("corner_bias_px", float(np.hypot(*e.mean(0))), " px")
-        fc.add("corner_rms_px", float(np.sqrt(np.mean(np.sum(e**2, 1)))), " px")
+        scatter = CORNER_NOISE_K / snr  # predicted per-corner scatter (px)
+        rms = float(np.sqrt(np.mean(np.sum(e**2, 1))))
+        fc.add(
+            "corner_bias_px",
+            float(np.hypot(*e.mean(0))),
+            " px",
+            threshold=NOISE_BIAS_Z * max(scatter, spread(e)) / math.sqrt(len(e)),
+        )
+        fc.add("corner_rms_px", rms, " px", threshold=NOISE_RMS_Z * scatter)
     edge = int(vis.sum() - room.sum())
     fc.note = f"{int(room.sum())} corners, window ±{half} px" + (
         f", {edge} at the edge left out" if edge else ""

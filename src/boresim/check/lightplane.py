@@ -21,6 +21,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from boresim.check.thresholds import NOISE_BIAS_Z, spread
+
 if TYPE_CHECKING:
     from boresim.check import FrameCheck
     from boresim.check.files import Loaded
@@ -86,8 +88,14 @@ def check_light_plane(ld: Loaded, fc: FrameCheck) -> None:
     fc.add("dots_unfound", 1.0 - len(errs) / n_dots if n_dots else math.nan)
     if errs:
         e = np.array(errs)
-        fc.add("dot_bias_px", float(np.hypot(*e.mean(0))), " px")
-        fc.add("dot_rms_px", float(np.sqrt(np.mean(np.sum(e**2, 1)))), " px")
+        rms = float(np.sqrt(np.mean(np.sum(e**2, 1))))
+        fc.add(
+            "dot_bias_px",
+            float(np.hypot(*e.mean(0))),
+            " px",
+            threshold=NOISE_BIAS_Z * spread(e) / math.sqrt(len(e)),
+        )
+        fc.add("dot_rms_px", rms, " px")
     fin = np.asarray(np.isfinite(cross).all(1))
     dot_r = math.sqrt(float(np.median(areas)) / math.pi) if areas else rad
     for k in np.nonzero(fin)[0].tolist():

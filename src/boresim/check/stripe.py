@@ -32,6 +32,8 @@ from typing import TYPE_CHECKING
 import numpy as np
 from numpy.typing import NDArray
 
+from boresim.check.thresholds import NOISE_BIAS_Z, NOISE_RMS_Z, STRIPE_MIN_SNR, STRIPE_NOISE_K
+
 if TYPE_CHECKING:
     from boresim.check import FrameCheck
     from boresim.check.files import Loaded
@@ -148,6 +150,12 @@ def check_stripe(ld: Loaded, fc: FrameCheck) -> None:
     if resid.size > 100:
         sigma = max(sigma, 1.4826 * float(np.median(np.abs(resid - np.median(resid)))))
     ref = float(np.percentile(peak, 90))
+    if ref < STRIPE_MIN_SNR * sigma:
+        fc.note = (
+            f"{int(ok.sum())} truth points; the stripe peaks at {ref / sigma:.1f} × the noise: "
+            "too weak to check"
+        )
+        return
     lit_level = max(6.0 * sigma, LIT_FRACTION * ref)
     stripe_level = max(6.0 * sigma, STRIPE_FRACTION * ref)
     lit = peak >= lit_level
@@ -183,9 +191,18 @@ def check_stripe(ld: Loaded, fc: FrameCheck) -> None:
         biases.append(cen - vs[uc[sel]])
     if biases:
         d = np.concatenate(biases)
-        fc.add("stripe_bias_px", float(d.mean()), " px")
-        fc.add("stripe_rms_px", float(np.sqrt(np.mean(d**2))), " px")
-        fc.note = f"{int(ok.sum())} truth points, {len(d)} centroid columns, r = {r} px"
+        rms = float(np.sqrt(np.mean(d**2)))
+        fc.add(
+            "stripe_bias_px",
+            float(d.mean()),
+            " px",
+            threshold=NOISE_BIAS_Z * float(d.std()) / math.sqrt(len(d)),
+        )
+        fc.add("stripe_rms_px", rms, " px", threshold=NOISE_RMS_Z * STRIPE_NOISE_K * sigma / ref)
+        fc.note = (
+            f"{int(ok.sum())} truth points, {len(d)} centroid columns, r = {r} px, "
+            f"peak {ref / sigma:.0f} × the noise"
+        )
     else:
         fc.add("stripe_bias_px", math.nan, " px")
         fc.note = f"{int(ok.sum())} truth points, no smooth column for the centroid"

@@ -2,10 +2,34 @@
 
 Each figure passes when ``abs(value) <= threshold``. Fractions are of the points the figure
 counts; positions are in pixels (camera) or DMD pixels (projector); ``z`` figures are in
-units of the noise predicted from the sensor model.
+units of the noise predicted from the sensor model. The position thresholds below are the
+floors at high signal-to-noise; each check widens them with the noise it measures in the
+image (:data:`NOISE_RMS_Z` × the predicted scatter, :data:`NOISE_BIAS_Z` × its standard
+error), and a frame too dark to verify at all (:data:`MIN_CHECK_SNR`) gets no figures and a
+note instead, never a pass or a failure by chance.
 """
 
 from __future__ import annotations
+
+import numpy as np
+from numpy.typing import NDArray
+
+#: Allowed RMS scatter, in units of the scatter the image noise predicts.
+NOISE_RMS_Z = 3.0
+#: Allowed bias, in standard errors of the mean (scatter / √n).
+NOISE_BIAS_Z = 4.0
+#: Below this contrast-to-noise ratio a checkerboard frame is not checked.
+MIN_CHECK_SNR = 10.0
+#: Below this peak-to-noise ratio a stripe frame is not checked (at 14 the noise alone put
+#: 1–2 % of the stripe-level pixels away from the stripe, measured on seed 1 frames).
+STRIPE_MIN_SNR = 20.0
+#: Per-column centroid scatter predicted from the stripe's peak-to-noise ratio: K/SNR px
+#: (measured on seed 1 stripe frames at quarter size, SNR 14–30: RMS·SNR = 7.3–9.0).
+STRIPE_NOISE_K = 8.0
+#: Corner scatter predicted from the board contrast C and the image noise σ: K·σ/C px
+#: (measured on the seed 1 board at contrast/noise 4–100: RMS·C/σ = 0.8–2.3).
+CORNER_NOISE_K = 1.0
+
 
 THRESHOLDS: dict[str, float] = {
     # checkerboard: saddle-point fit around each visible truth corner
@@ -27,3 +51,8 @@ THRESHOLDS: dict[str, float] = {
     "phase_rms_z": 2.0,  # RMS of (decoded − truth) / predicted noise std
     "phase_outliers": 0.01,  # fraction of pixels off by more than 6 predicted std
 }
+
+
+def spread(e: NDArray[np.float64]) -> float:
+    """RMS distance of (N, 2) errors from their mean: their scatter, without the bias."""
+    return float(np.sqrt(np.mean(np.sum((e - e.mean(0)) ** 2, 1))))
