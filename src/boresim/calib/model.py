@@ -138,12 +138,6 @@ def _drot_all(r: Array) -> tuple[Array, Array]:
     return R, dR
 
 
-def _drot(r: Array) -> tuple[Array, Array]:
-    """R(r) and dR/dr_k stacked as (3, 3, 3) [k, :, :] (see :func:`_drot_all`)."""
-    R, dR = _drot_all(np.asarray(r, dtype=np.float64)[None])
-    return R[0], dR[0]
-
-
 @dataclass
 class _Layout:
     """Flattened observations: points, their view index and the free-parameter layout."""
