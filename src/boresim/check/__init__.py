@@ -84,6 +84,18 @@ class FrameCheck:
         self.figures.append(Figure(name, float(value), limit, unit, label))
 
 
+@dataclass(frozen=True)
+class FigureStats:
+    """One figure over the frames of a kind (see :meth:`CheckReport.figure_stats`)."""
+
+    title: str
+    worst: float  # largest |value|
+    worst_frame: str
+    median: float  # median |value|
+    figure: Figure  # the worst frame's figure (unit, threshold)
+    ok: bool  # every frame within its threshold
+
+
 @dataclass
 class CheckReport:
     """Everything :func:`check_dataset` found."""
@@ -114,11 +126,31 @@ class CheckReport:
     def of_kind(self, kind: str) -> list[FrameCheck]:
         return [f for f in self.frames if f.kind == kind]
 
+    def figure_stats(self, kind: str) -> list[FigureStats]:
+        """Per figure title (first-seen order) over the frames of ``kind``: the worst frame,
+        the median |value| and whether every frame passes; figures never measured are left
+        out."""
+        frames = self.of_kind(kind)
+        out = []
+        for title in figure_names(frames):
+            vals = [
+                (abs(g.value), g, f.frame_id)
+                for f in frames
+                for g in f.figures
+                if g.title == title and not math.isnan(g.value)
+            ]
+            if not vals:
+                continue
+            worst = max(vals, key=lambda x: x[0])
+            median = sorted(v for v, _, _ in vals)[len(vals) // 2]
+            ok = all(g.ok for _, g, _ in vals)
+            out.append(FigureStats(title, worst[0], worst[2], median, worst[1], ok))
+        return out
+
     def worst(self, kind: str, name: str) -> float:
         """The largest |value| of figure ``name`` over the frames of ``kind`` (NaN if none)."""
-        vals = [abs(g.value) for f in self.of_kind(kind) for g in f.figures if g.title == name]
-        vals = [v for v in vals if not math.isnan(v)]
-        return max(vals) if vals else math.nan
+        hit = [st.worst for st in self.figure_stats(kind) if st.title == name]
+        return hit[0] if hit else math.nan
 
     def summary(self) -> str:
         """One line: frames checked per kind, the verdict and the first failure."""
@@ -168,7 +200,7 @@ def check_dataset(root: str | Path, progress: Progress | None = None) -> CheckRe
     """
     from boresim.check import files
     from boresim.check.corners import check_checkerboard
-    from boresim.check.fringe import check_fringe_sets, pose_of, set_key
+    from boresim.check.fringe import check_fringe_sets, set_key
     from boresim.check.lightplane import check_light_plane
     from boresim.check.stripe import check_stripe
     from boresim.dataset import open_dataset
@@ -182,10 +214,10 @@ def check_dataset(root: str | Path, progress: Progress | None = None) -> CheckRe
     }
     # Fringe frames are decoded a pose at a time (frames come in pose order), so only one
     # pose's pattern images are held at once.
-    pose: list[tuple[FrameCheck, files.Loaded]] = []
+    pose: list[tuple[FrameCheck, files.Loaded, tuple[Any, ...]]] = []
 
     def flush() -> None:
-        guarded(lambda: check_fringe_sets(pose), [fc for fc, _ in pose])
+        guarded(lambda: check_fringe_sets(pose), [fc for fc, _, _ in pose])
         pose.clear()
 
     total = len(ds.frames)
@@ -204,9 +236,9 @@ def check_dataset(root: str | Path, progress: Progress | None = None) -> CheckRe
             if fc.kind == "fringe":
                 key = set_key(loaded.frame, fc)
                 if key is not None:
-                    if pose and pose_of(pose[-1][1].frame) != key[0]:
+                    if pose and pose[-1][2][0] != key[0]:
                         flush()
-                    pose.append((fc, loaded))
+                    pose.append((fc, loaded, key))
             elif fn is None or not loaded.truth:
                 fc.note = fc.note or "files only"
             else:

@@ -123,15 +123,12 @@ def set_key(frame: Mapping[str, Any], fc: FrameCheck) -> tuple[Any, ...] | None:
     return (pose_of(frame), p["kind"], p["axis"], float(period), count)
 
 
-def check_fringe_sets(frames: list[tuple[FrameCheck, Loaded]]) -> None:
-    """Decode every pattern set among ``frames`` (decodable frames of one or more poses);
-    the figures go to the set's truth frame."""
-    by_id = {fc.frame_id: (fc, ld) for fc, ld in frames}
+def check_fringe_sets(frames: list[tuple[FrameCheck, Loaded, tuple[Any, ...]]]) -> None:
+    """Decode every pattern set among ``frames`` (decodable frames of one or more poses,
+    each with its :func:`set_key`); the figures go to the set's truth frame."""
+    by_id = {fc.frame_id: (fc, ld) for fc, ld, _ in frames}
     sets: dict[tuple[Any, ...], dict[int, tuple[FrameCheck, Loaded]]] = defaultdict(dict)
-    for fc, ld in frames:
-        key = set_key(ld.frame, fc)
-        if key is None:
-            continue
+    for fc, ld, key in frames:
         sets[key][int((ld.frame.get("pattern") or {}).get("shift_index", 0))] = (fc, ld)
         if fc.frame_id != key[0]:
             fc.note = f"decoded with {key[0]}"

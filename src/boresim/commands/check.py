@@ -21,39 +21,27 @@ def print_report(report: Any, all_frames: bool = False) -> None:
     the frames past a threshold (every frame with ``all_frames``)."""
     from rich.table import Table
 
-    from boresim.check import figure_names
     from boresim.commands import console
 
     con = console()
     for kind in report.kinds():
         frames = report.of_kind(kind)
-        names = figure_names(frames)
+        stats = report.figure_stats(kind)
         n_bad = sum(not f.ok for f in frames)
         table = Table(title=f"{kind}: {len(frames)} frames, {n_bad} past a threshold")
         for col in ("figure", "worst |value|", "worst frame", "median", "threshold", "ok"):
             table.add_column(col, justify="left" if col in ("figure", "worst frame") else "right")
-        for name in names:
-            vals = [
-                (abs(g.value), g, f.frame_id)
-                for f in frames
-                for g in f.figures
-                if g.title == name and g.value == g.value
-            ]
-            if not vals:
-                continue
-            worst = max(vals, key=lambda x: x[0])
-            med = sorted(v for v, _, _ in vals)[len(vals) // 2]
-            ok = all(g.ok for _, g, _ in vals)
+        for st in stats:
             table.add_row(
-                name,
-                f"{worst[0]:.4g}{worst[1].unit}",
-                worst[2],
-                f"{med:.4g}",
-                f"{worst[1].threshold:g}",
-                "yes" if ok else "[bold red]NO[/]",
+                st.title,
+                f"{st.worst:.4g}{st.figure.unit}",
+                st.worst_frame,
+                f"{st.median:.4g}",
+                f"{st.figure.threshold:g}",
+                "yes" if st.ok else "[bold red]NO[/]",
             )
         problems = [f for f in frames if f.problems]
-        if names:
+        if stats:
             con.print(table)
         for f in problems:
             for p in f.problems:

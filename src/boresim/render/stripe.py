@@ -286,9 +286,23 @@ class LaserTexture:
         return math.degrees(2.0 * math.atan(self.half_x))
 
 
+#: Entries kept by each per-scan cache (coverage maps, laser textures).
+_CACHE_SIZE = 4
 #: laser textures kept per (probe, laser, working distance): the same for every station.
-_TEXTURE_CACHE_SIZE = 4
-_texture_cache: dict[tuple[str, str, float, int], LaserTexture] = {}
+_texture_cache: dict[tuple[Any, ...], Any] = {}
+
+
+def _cached(
+    cache: dict[tuple[Any, ...], Any], key: tuple[Any, ...], make: Callable[[], Any]
+) -> Any:
+    """``cache[key]``, made on a miss; the oldest entry goes beyond :data:`_CACHE_SIZE`."""
+    hit = cache.get(key)
+    if hit is None:
+        hit = make()
+        if len(cache) >= _CACHE_SIZE:
+            cache.pop(next(iter(cache)))
+        cache[key] = hit
+    return hit
 
 
 def laser_texture(probe: Probe, laser: Laser, D_mm: float, supersample: int = 2) -> LaserTexture:
@@ -296,13 +310,10 @@ def laser_texture(probe: Probe, laser: Laser, D_mm: float, supersample: int = 2)
     laser and the working distance only, not on the station. Callers must not modify it
     (Mitsuba's Bitmap takes only writeable arrays, so it is not flagged read-only)."""
     key = (probe.model_dump_json(), laser.model_dump_json(), float(D_mm), int(supersample))
-    hit = _texture_cache.get(key)
-    if hit is None:
-        hit = build_laser_texture(probe, laser, D_mm, supersample)
-        if len(_texture_cache) >= _TEXTURE_CACHE_SIZE:
-            _texture_cache.pop(next(iter(_texture_cache)))
-        _texture_cache[key] = hit
-    return hit
+    tex: LaserTexture = _cached(
+        _texture_cache, key, lambda: build_laser_texture(probe, laser, D_mm, supersample)
+    )
+    return tex
 
 
 def build_laser_texture(
@@ -595,23 +606,23 @@ def _mirror_crossing(o_virtual_b: Array, p_b: Array, mirror: P.MirrorGeom, Tb: A
 
 
 #: camera-mirror coverage maps kept per (probe, camera): they do not change between frames.
-_COVERAGE_CACHE_SIZE = 4
-_coverage_cache: dict[tuple[str, str], NDArray[np.float32]] = {}
+_coverage_cache: dict[tuple[Any, ...], Any] = {}
 
 
 def camera_coverage(probe: Probe, camera: Any) -> NDArray[np.float32]:
     """:func:`boresim.render.probe.camera_aperture_coverage`, cached per probe and camera
     (the same for every station of a scan). Returns a read-only (H, W) float32 array."""
     cam = camera.model_copy(update={"exposure_s": 1.0, "sensor": type(camera.sensor)()})
-    key = (probe.model_dump_json(), cam.model_dump_json())
-    hit = _coverage_cache.get(key)
-    if hit is None:
-        hit = P.camera_aperture_coverage(probe, camera.model())
-        hit.setflags(write=False)
-        if len(_coverage_cache) >= _COVERAGE_CACHE_SIZE:
-            _coverage_cache.pop(next(iter(_coverage_cache)))
-        _coverage_cache[key] = hit
-    return hit
+
+    def make() -> NDArray[np.float32]:
+        cov = P.camera_aperture_coverage(probe, camera.model())
+        cov.setflags(write=False)
+        return cov
+
+    out: NDArray[np.float32] = _cached(
+        _coverage_cache, (probe.model_dump_json(), cam.model_dump_json()), make
+    )
+    return out
 
 
 def builtin_mesh_tolerance_mm(scene: Scene) -> float:
