@@ -44,7 +44,9 @@ def test_composition_reads_by_frame_names(r1, t1, r2, t2) -> None:  # type: igno
     p_world = apply(T_world_probe, p_probe)
     T_world_cam = T_world_probe @ T_probe_cam
     np.testing.assert_allclose(apply(T_world_cam, p_cam), p_world, atol=1e-9)
-    np.testing.assert_allclose(T_world_cam @ invert(T_world_cam), np.eye(4), atol=1e-12)
+    # exact up to rounding, which grows with the translation (up to ~1500 mm here)
+    rounding = 16 * np.finfo(float).eps * (1.0 + np.abs(T_world_cam[:3, 3]).sum())
+    np.testing.assert_allclose(T_world_cam @ invert(T_world_cam), np.eye(4), atol=rounding)
     np.testing.assert_allclose(
         invert(T_world_cam), invert(T_probe_cam) @ invert(T_world_probe), atol=1e-9
     )
