@@ -1,13 +1,19 @@
-"""The dataset on disk: the interface between ``render`` and ``calib`` (DESIGN.md §6).
+"""The dataset on disk: what a rig records, with the truth walled off in ``truth/``.
 
 ::
 
     DATASET/
-      dataset.json        schema_version, units, conventions, generator, resolved scene, seed
-      camera.json         true camera: image_size, K, dist, pixel pitch, bit depth, noise model
-      frames.json         one entry per image (id, file, kind, true poses, emitter state, ...)
+      dataset.json        schema_version, conventions, generator (no scene values)
+      rig.json            the nominal rig: what a user knows from drawings and datasheets
+      frames.json         one entry per image: id, file, kind, exposure, station (commanded
+                          stage position), pattern (design and phase shift), pose index
       images/NNNNNN.png   16-bit PNG of digital numbers
+      truth/truth.json    the as-built scene, the true camera, per-frame true metadata
       truth/NNNNNN.npz    float arrays of per-kind truth
+
+Calibration and measurement read the first four only (:class:`Dataset`); the truth is read
+by :mod:`boresim.evaluate.truth`, which only scoring code imports. A dataset whose
+``truth/`` folder is deleted is a complete dataset of a real rig.
 
 Every file is written to a temporary name and renamed into place, so an interrupted run
 never leaves a corrupt file, and a re-run can skip frames that are complete (image, truth
@@ -30,7 +36,7 @@ from numpy.typing import NDArray
 
 from boresim.camera import CameraModel
 
-DATASET_SCHEMA_VERSION = 1
+DATASET_SCHEMA_VERSION = 2
 
 CONVENTIONS = {
     "units": {"length": "mm", "angle": "rad", "image": "px"},
@@ -42,10 +48,12 @@ CONVENTIONS = {
     "image_size": "(width, height)",
 }
 
-
 #: generator fields that must match for a dataset to be resumed (not the git SHA: code that
 #: changed without changing the scene or the renderer may resume).
 RESUME_GENERATOR_KEYS = ("variant", "mitsuba", "drjit")
+
+TRUTH_DIR = "truth"
+TRUTH_FILE = "truth/truth.json"
 
 
 class DatasetError(ValueError):
@@ -79,8 +87,13 @@ def atomic_write_bytes(path: Path, data: bytes) -> None:
         raise
 
 
+def dumps_json(obj: Any) -> str:
+    """The JSON text boresim writes (indent 2, trailing newline; numpy values as lists)."""
+    return json.dumps(_jsonable(obj), indent=2) + "\n"
+
+
 def atomic_write_json(path: Path, obj: Any) -> None:
-    atomic_write_bytes(path, (json.dumps(_jsonable(obj), indent=2) + "\n").encode())
+    atomic_write_bytes(Path(path), dumps_json(obj).encode())
 
 
 def encode_png16(image: NDArray[Any]) -> bytes:
@@ -97,7 +110,8 @@ def encode_png16(image: NDArray[Any]) -> bytes:
 
 
 def camera_json(model: CameraModel, sensor: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """The camera.json content for a camera model and its sensor (noise model) settings."""
+    """A camera block (rig.json's nominal camera or truth.json's true one): image size, K,
+    dist, pixel pitch, bit depth and the sensor's noise model."""
     sensor = dict(sensor or {})
     return {
         "image_size": list(model.image_size),
@@ -109,40 +123,63 @@ def camera_json(model: CameraModel, sensor: Mapping[str, Any] | None = None) -> 
     }
 
 
-def camera_from_json(d: Mapping[str, Any]) -> CameraModel:
-    w, h = d["image_size"]
-    return CameraModel((int(w), int(h)), np.asarray(d["K"], float), np.asarray(d["dist"], float))
+def camera_from_json(d: Mapping[str, Any], where: str = "camera") -> CameraModel:
+    """A camera model from a camera block; ``where`` names the block in the error."""
+    try:
+        w, h = d["image_size"]
+        K = np.asarray(d["K"], float)
+        dist = np.asarray(d.get("dist", [0.0] * 5), float)
+    except (KeyError, TypeError, ValueError) as err:
+        raise DatasetError(f"{where}: not a camera (image_size, K, dist): {err}") from None
+    if K.shape != (3, 3) or not np.all(np.isfinite(K)) or not np.all(np.isfinite(dist)):
+        raise DatasetError(f"{where}: K must be a finite 3x3 matrix and dist finite")
+    return CameraModel((int(w), int(h)), K, dist)
 
 
 @dataclass
 class DatasetWriter:
     """Writes a dataset frame by frame; safe to interrupt and resume.
 
-    ``frames.json`` is rewritten (atomically) after each frame, so the entries on disk are
-    always those whose image and truth files are complete.
+    ``frames.json`` and ``truth/truth.json`` are rewritten (atomically) after each frame, so
+    the entries on disk are always those whose image and truth files are complete.
+    ``header`` goes to dataset.json, ``rig`` to rig.json (nominal values only), ``truth`` to
+    truth.json (``scene``: the as-built scene that was rendered, ``camera``: its camera
+    block); a resumed dataset must have the same truth ``scene``.
     """
 
     root: Path
     header: dict[str, Any]
-    camera: dict[str, Any]
+    rig: dict[str, Any]
+    truth: dict[str, Any]
     frames: dict[str, dict[str, Any]] = field(default_factory=dict)
+    truth_frames: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     @classmethod
     def create(
-        cls, root: str | Path, header: Mapping[str, Any], camera: Mapping[str, Any]
+        cls,
+        root: str | Path,
+        header: Mapping[str, Any],
+        rig: Mapping[str, Any],
+        truth: Mapping[str, Any],
     ) -> DatasetWriter:
-        """Open ``root`` for writing. An existing dataset with the same header is resumed;
-        one with a different header (another scene) is an error rather than a silent mix."""
+        """Open ``root`` for writing. An existing dataset of the same scene is resumed; one
+        of another scene is an error rather than a silent mix."""
         root = Path(root)
         header = {
             "schema_version": DATASET_SCHEMA_VERSION,
             "conventions": CONVENTIONS,
             **_jsonable(dict(header)),
         }
-        w = cls(root, header, _jsonable(dict(camera)))
+        w = cls(root, header, _jsonable(dict(rig)), _jsonable(dict(truth)))
         if (root / "dataset.json").exists():
-            old = json.loads((root / "dataset.json").read_text())
-            if old.get("scene") != header.get("scene"):
+            old = _read_json(root / "dataset.json")
+            if old.get("schema_version") != DATASET_SCHEMA_VERSION:
+                raise DatasetError(
+                    f"{root} holds a dataset of schema {old.get('schema_version')!r}; "
+                    "choose a new output folder"
+                )
+            old_truth = _read_json(root / TRUTH_FILE) if (root / TRUTH_FILE).exists() else {}
+            if old_truth.get("scene") != w.truth.get("scene"):
                 raise DatasetError(
                     f"{root} holds a dataset of another scene; choose a new output folder"
                 )
@@ -157,17 +194,27 @@ class DatasetWriter:
                         "choose a new output folder"
                     )
             w.frames = {f["id"]: f for f in _read_frames(root)}
+            w.truth_frames = dict(old_truth.get("frames") or {})
         else:
             (root / "images").mkdir(parents=True, exist_ok=True)
-            (root / "truth").mkdir(parents=True, exist_ok=True)
-            atomic_write_json(root / "camera.json", w.camera)
+            (root / TRUTH_DIR).mkdir(parents=True, exist_ok=True)
+            atomic_write_json(root / "rig.json", w.rig)
             atomic_write_json(root / "frames.json", {"frames": []})
+            w._write_truth()
             atomic_write_json(root / "dataset.json", header)
         return w
 
+    def _write_truth(self) -> None:
+        atomic_write_json(self.root / TRUTH_FILE, {**self.truth, "frames": self.truth_frames})
+
     def has_frame(self, frame_id: str) -> bool:
-        f = self.frames.get(frame_id)
-        return bool(f and (self.root / f["file"]).exists() and (self.root / f["truth"]).exists())
+        f, t = self.frames.get(frame_id), self.truth_frames.get(frame_id)
+        return bool(
+            f
+            and t
+            and (self.root / f["file"]).exists()
+            and (self.root / str(t.get("arrays", ""))).is_file()
+        )
 
     def write_frame(
         self,
@@ -175,41 +222,84 @@ class DatasetWriter:
         image: NDArray[Any],
         truth: Mapping[str, NDArray[Any]],
         meta: Mapping[str, Any],
+        truth_meta: Mapping[str, Any] | None = None,
     ) -> None:
-        """Write one frame: its image (uint16), its truth arrays and its frames.json entry."""
+        """Write one frame: its image (uint16), its frames.json entry ``meta`` (what the rig
+        records), its truth arrays and true metadata (into ``truth/``)."""
         import io
 
         old = self.frames.get(frame_id)
         name = Path(old["file"]).stem if old else f"{len(self.frames):06d}"
-        img_rel, truth_rel = f"images/{name}.png", f"truth/{name}.npz"
+        img_rel, truth_rel = f"images/{name}.png", f"{TRUTH_DIR}/{name}.npz"
         atomic_write_bytes(self.root / img_rel, encode_png16(image))
         buf = io.BytesIO()
         arrays: dict[str, Any] = {k: np.asarray(v) for k, v in truth.items()}
         np.savez_compressed(buf, **arrays)
         atomic_write_bytes(self.root / truth_rel, buf.getvalue())
-        entry = {"id": frame_id, "file": img_rel, "truth": truth_rel, **_jsonable(dict(meta))}
-        self.frames[frame_id] = entry
+        self.truth_frames[frame_id] = {"arrays": truth_rel, **_jsonable(dict(truth_meta or {}))}
+        self._write_truth()
+        self.frames[frame_id] = {"id": frame_id, "file": img_rel, **_jsonable(dict(meta))}
         atomic_write_json(self.root / "frames.json", {"frames": list(self.frames.values())})
 
 
+def _read_json(path: Path) -> Any:
+    try:
+        return json.loads(path.read_text())
+    except json.JSONDecodeError as err:
+        raise DatasetError(f"{path}: not valid JSON ({err})") from None
+    except OSError as err:
+        raise DatasetError(f"{path}: {err.strerror or err}") from None
+
+
 def _read_frames(root: Path) -> list[dict[str, Any]]:
-    data = json.loads((root / "frames.json").read_text())
-    frames = data["frames"] if isinstance(data, dict) else data
+    data = _read_json(root / "frames.json")
+    frames = data.get("frames") if isinstance(data, dict) else data
+    if not isinstance(frames, list) or not all(
+        isinstance(f, dict) and isinstance(f.get("id"), str) and isinstance(f.get("file"), str)
+        for f in frames
+    ):
+        raise DatasetError(
+            f"{root / 'frames.json'}: 'frames' must be a list of entries with 'id' and 'file'"
+        )
+    ids = [f["id"] for f in frames]
+    if len(set(ids)) != len(ids):
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        raise DatasetError(f"{root / 'frames.json'}: duplicate frame ids {dup[:5]}")
     return list(frames)
 
 
 @dataclass
 class Dataset:
-    """A dataset opened for reading (see :func:`open_dataset`)."""
+    """A dataset opened for reading (see :func:`open_dataset`): images, frames.json and the
+    nominal rig. It has no access to ``truth/``."""
 
     root: Path
     header: dict[str, Any]
-    camera: dict[str, Any]
+    rig: dict[str, Any]
     frames: list[dict[str, Any]]
 
-    def camera_model(self) -> CameraModel:
-        """The true camera of a synthetic dataset (what calibrations are scored against)."""
-        return camera_from_json(self.camera)
+    @property
+    def rig_camera(self) -> dict[str, Any]:
+        """The nominal camera block of rig.json (``{}`` when the rig does not say)."""
+        cam = self.rig.get("camera")
+        return dict(cam) if isinstance(cam, dict) else {}
+
+    @property
+    def noise_model(self) -> dict[str, Any]:
+        """The sensor's datasheet noise model (EMVA 1288 fields), ``{}`` when unknown."""
+        nm = self.rig_camera.get("noise_model")
+        return dict(nm) if isinstance(nm, dict) else {}
+
+    def nominal_camera(self) -> CameraModel:
+        """The camera as designed (datasheet focal length over pixel pitch, principal point
+        at the image centre, no distortion): a starting point, not a calibration."""
+        return camera_from_json(self.rig_camera, f"{self.root / 'rig.json'}: camera")
+
+    def rig_section(self, name: str) -> dict[str, Any]:
+        """A nominal block of rig.json (``part``, ``probe``, ``laser``, ``target``,
+        ``projector``, ``trajectory``), ``{}`` when absent."""
+        v = self.rig.get(name)
+        return dict(v) if isinstance(v, dict) else {}
 
     def frame(self, frame_id: str) -> dict[str, Any]:
         for f in self.frames:
@@ -224,42 +314,39 @@ class Dataset:
         """The frame's image as the sensor gave it: uint16 (or uint8) digital numbers."""
         import cv2
 
-        path = self.root / frame["file"]
-        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+        path = self.root / str(frame["file"])
+        img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.is_file() else None
         if img is None:
-            raise DatasetError(f"{path}: missing or not an image")
+            raise DatasetError(f"{path}: missing or not an image (frame {frame['id']!r})")
         if img.ndim == 3:
             img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY)
+        size = self.rig_camera.get("image_size")
+        if size and (img.shape[1], img.shape[0]) != (int(size[0]), int(size[1])):
+            raise DatasetError(
+                f"{path}: image is {img.shape[1]}x{img.shape[0]}, the rig's camera is "
+                f"{int(size[0])}x{int(size[1])} (frame {frame['id']!r})"
+            )
         return np.asarray(img)
-
-    def truth(self, frame: Mapping[str, Any]) -> dict[str, NDArray[Any]]:
-        path = self.root / frame["truth"]
-        if not path.exists():
-            raise DatasetError(f"{path}: no truth for frame {frame['id']!r}")
-        with np.load(path) as z:
-            return {k: z[k] for k in z.files}
-
-    @property
-    def scene(self) -> dict[str, Any] | None:
-        scene = self.header.get("scene")
-        return dict(scene) if isinstance(scene, dict) else None
 
 
 def open_dataset(root: str | Path) -> Dataset:
     """Open a dataset folder written by :class:`DatasetWriter` (or laid out by hand)."""
     root = Path(root)
-    for name in ("dataset.json", "camera.json", "frames.json"):
+    for name in ("dataset.json", "rig.json", "frames.json"):
         if not (root / name).exists():
+            if name == "rig.json" and (root / "camera.json").exists():
+                raise DatasetError(
+                    f"{root}: a schema-1 dataset (camera.json, the truth beside the images); "
+                    "this boresim reads schema 2: render it again with `boresim render`"
+                )
             raise DatasetError(f"{root}: not a boresim dataset (no {name})")
-    try:
-        header = json.loads((root / "dataset.json").read_text())
-        camera = json.loads((root / "camera.json").read_text())
-        frames = _read_frames(root)
-    except (json.JSONDecodeError, KeyError, TypeError) as err:
-        raise DatasetError(f"{root}: unreadable dataset metadata ({err})") from None
+    header = _read_json(root / "dataset.json")
+    rig = _read_json(root / "rig.json")
+    if not isinstance(header, dict) or not isinstance(rig, dict):
+        raise DatasetError(f"{root}: dataset.json and rig.json must hold JSON objects")
     if header.get("schema_version") != DATASET_SCHEMA_VERSION:
         raise DatasetError(
             f"{root}: dataset schema_version {header.get('schema_version')!r}, this boresim "
             f"reads {DATASET_SCHEMA_VERSION}"
         )
-    return Dataset(root, header, camera, frames)
+    return Dataset(root, header, rig, _read_frames(root))

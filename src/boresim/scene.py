@@ -90,6 +90,10 @@ class Pose(Model):
 
     rotation_deg: Vec3 = (0.0, 0.0, 0.0)
     translation_mm: Vec3 = (0.0, 0.0, 0.0)
+    #: step-target poses only: the operator aligns row k with the laser sheet (seed 1's
+    #: Table-2 check view, the stripe along the row), so the pose is corrected by the small
+    #: rotation and shift that put row k in the as-built sheet plane.
+    align_row_to_sheet: Annotated[int, Field(ge=0)] | None = None
 
     def matrix(self) -> Array:
         return make_T(euler_xyz_deg(self.rotation_deg), self.translation_mm)
@@ -117,6 +121,14 @@ class SteppedGroove(Model):
     step_depth_mm: PosFloat = 1.0
     step_width_mm: PosFloat = 4.0
     azimuth_deg: float = 0.0
+    #: as-built machining error of each step's depth (mm, one per step; None: drawn from
+    #: ``tolerances.groove_depth_mm``). Step k's floor lies at ``k·step_depth_mm + e_k``.
+    step_depth_errors_mm: list[float] | None = None
+
+    def step_depths_mm(self) -> list[float]:
+        """Depth of each step's floor below the bore surface (mm), as built."""
+        e = self.step_depth_errors_mm or [0.0] * self.n_steps
+        return [k * self.step_depth_mm + e[k - 1] for k in range(1, self.n_steps + 1)]
 
     @property
     def max_depth_mm(self) -> float:
@@ -156,6 +168,14 @@ class GrooveArray(Model):
     depth_mm: PosFloat = 1.0
     pitch_mm: PosFloat = 8.0
     azimuth_deg: float = 0.0
+    #: as-built machining error of each groove's depth (mm, one per groove; None: drawn
+    #: from ``tolerances.groove_depth_mm``).
+    depth_errors_mm: list[float] | None = None
+
+    def groove_depths_mm(self) -> list[float]:
+        """Depth of each groove (mm), as built."""
+        e = self.depth_errors_mm or [0.0] * self.count
+        return [self.depth_mm + e[j] for j in range(self.count)]
 
     @property
     def max_depth_mm(self) -> float:
@@ -445,8 +465,9 @@ class Mirror(Model):
 
     ``angle_deg`` is the angle between the mirror plane and the axis (seed 1 Fig. 1: 45° for
     the camera mirror, 22.5° for the laser mirror). The mirror faces +x of the probe frame.
-    ``tilt_error_deg`` = (about the probe y axis, about the probe x axis): a tilt δ of a
-    mirror deflects the reflected ray by 2δ.
+    ``tilt_error_deg`` = (about the probe y axis, about the probe x axis): the as-built
+    tilt; a tilt δ of a mirror deflects the reflected ray by 2δ. None: drawn from
+    ``tolerances.mirror_tilt_deg``; the nominal rig has none.
     """
 
     z_mm: float
@@ -455,7 +476,12 @@ class Mirror(Model):
     height_mm: PosFloat = 40.0
     thickness_mm: PosFloat = 3.0
     reflectance: Annotated[float, Field(gt=0, le=1)] = 0.95
-    tilt_error_deg: Vec2 = (0.0, 0.0)
+    tilt_error_deg: Vec2 | None = None
+
+    @property
+    def tilt_deg(self) -> tuple[float, float]:
+        """The as-built tilt (0, 0 where none is given)."""
+        return tuple(self.tilt_error_deg or (0.0, 0.0))  # type: ignore[return-value]
 
     @field_validator("angle_deg")
     @classmethod
@@ -533,6 +559,11 @@ class Camera(Model):
     #: f-number of the radiometric pupil of a pinhole render (``aperture_radius_mm = 0``):
     #: sets the photon budget only; the image stays sharp. Ignored with a thin lens.
     f_number: PosFloat = 8.0
+    #: The lens's datasheet focal length (mm): the rig's nominal camera is
+    #: ``fx = fy = f / pixel pitch`` with the principal point at the image centre and no
+    #: distortion. None: the as-built ``fx_px · pitch`` rounded to 0.1 mm, as a datasheet
+    #: states it. The ``fx_px`` ... ``dist`` fields are the as-built (true) camera.
+    lens_focal_length_mm: PosFloat | None = None
     sensor: Sensor = Field(default_factory=Sensor)
 
     _dist = field_validator("dist", mode="before")(_five_coefficients)
@@ -634,6 +665,9 @@ class Checkerboard(Model):
     square_mm: PosFloat = 4.0
     border_mm: NonNegFloat = 4.0
     thickness_mm: PosFloat = 2.0
+    #: as-built print scale along the board's x and y (1 = exact; None: drawn from
+    #: ``tolerances.board_scale_rel``). The nominal board has square_mm in both.
+    print_scale: Vec2 | None = None
 
     @property
     def inner_corners(self) -> tuple[int, int]:
@@ -652,6 +686,14 @@ class StepTarget(Model):
     n_points: Annotated[int, Field(ge=3, le=50)] = 4
     point_spacing_mm: PosFloat = 4.0
     point_diameter_mm: PosFloat = 1.0
+    #: as-built error of each step's height (mm, one per step; None: drawn from
+    #: ``tolerances.step_height_mm``). Step k's face is at ``−k·step_height_mm − e_k``.
+    step_height_errors_mm: list[float] | None = None
+
+    def step_offsets_mm(self) -> list[float]:
+        """Height of each step's face above the first (mm, as built; step 0 is 0)."""
+        e = self.step_height_errors_mm or [0.0] * self.n_steps
+        return [k * self.step_height_mm + e[k] - e[0] for k in range(self.n_steps)]
 
     @model_validator(mode="after")
     def _fits(self) -> StepTarget:
@@ -679,6 +721,17 @@ class ProbePose(Model):
     roll_deg: float = 0.0
     offset_mm: Vec2 = (0.0, 0.0)
     tilt_deg: Vec2 = (0.0, 0.0)
+    #: as-built stage error (z mm, roll °) of the commanded position ``z_mm``, ``roll_deg``
+    #: (encoder error); None: drawn from ``tolerances.station_z_mm`` / ``station_roll_deg``.
+    #: ``offset_mm`` and ``tilt_deg`` are as-built too (the stage commands neither).
+    stage_error: Vec2 | None = None
+
+    def actual(self) -> ProbePose:
+        """The pose the probe really has: commanded + stage error."""
+        dz, dr = self.stage_error or (0.0, 0.0)
+        return self.model_copy(
+            update={"z_mm": self.z_mm + dz, "roll_deg": self.roll_deg + dr, "stage_error": None}
+        )
 
 
 class ProbeScan(Model):
@@ -689,6 +742,9 @@ class ProbeScan(Model):
     z_step_mm: float
     count: Annotated[int, Field(ge=1)]
     rolls_deg: list[float] = Field(default_factory=lambda: [0.0])
+    #: as-built stage error (z mm, roll °) of each expanded station (count × rolls, in
+    #: order); None: drawn from the tolerances.
+    stage_errors: list[Vec2] | None = None
 
 
 class Trajectory(Model):
@@ -697,14 +753,16 @@ class Trajectory(Model):
     target_poses: list[Pose] = Field(default_factory=list)
 
     def probe_stations(self) -> list[ProbePose]:
-        """Explicit poses followed by the expanded scan."""
+        """Explicit poses followed by the expanded scan, as commanded (with their as-built
+        ``stage_error``; :meth:`ProbePose.actual` gives the pose the probe has)."""
         out = list(self.probe_poses)
         if self.probe_scan is not None:
             s = self.probe_scan
+            errs = list(s.stage_errors or [])
+            zr = [(s.z_start_mm + i * s.z_step_mm, r) for i in range(s.count) for r in s.rolls_deg]
             out += [
-                ProbePose(z_mm=s.z_start_mm + i * s.z_step_mm, roll_deg=r)
-                for i in range(s.count)
-                for r in s.rolls_deg
+                ProbePose(z_mm=z, roll_deg=r, stage_error=errs[k] if k < len(errs) else None)
+                for k, (z, r) in enumerate(zr)
             ]
         return out
 
@@ -727,6 +785,31 @@ class MeshSettings(Model):
 
     tolerance_mm: PosFloat = 0.002
     angular_tolerance_deg: PosFloat = 1.0
+
+
+class Tolerances(Model):
+    """Bounds (±) of the as-built deviations from the nominal rig. Where the scene does not
+    give an as-built value it is drawn uniformly within ± its bound with the scene seed
+    (:func:`boresim.rig.as_built`); all zero is the ``ideal`` rig. Defaults and sources:
+    docs/rig.md."""
+
+    #: print scale error of a laser-printed board, per axis (relative): ±0.2 %
+    board_scale_rel: NonNegFloat = 0.002
+    #: machined step heights of the 3D step target: ±5 µm
+    step_height_mm: NonNegFloat = 0.005
+    #: machined groove and step depths of the calibration cylinder: ±5 µm
+    groove_depth_mm: NonNegFloat = 0.005
+    #: a mirror glued into the probe, per axis: ±0.1°
+    mirror_tilt_deg: NonNegFloat = 0.1
+    #: linear-stage encoder error of a station's axial position: ±10 µm
+    station_z_mm: NonNegFloat = 0.01
+    #: rotary-stage error of a station's roll: ±0.02°
+    station_roll_deg: NonNegFloat = 0.02
+
+    @classmethod
+    def ideal(cls) -> Tolerances:
+        """All bounds zero: every as-built value equals its nominal one."""
+        return cls(**dict.fromkeys(cls.model_fields, 0.0))
 
 
 class RenderSettings(Model):
@@ -757,6 +840,7 @@ class Scene(Model):
     trajectory: Trajectory = Field(default_factory=Trajectory)
     render: RenderSettings = Field(default_factory=RenderSettings)
     mesh: MeshSettings = Field(default_factory=MeshSettings)
+    tolerances: Tolerances = Field(default_factory=Tolerances)
 
     @field_validator("schema_version")
     @classmethod

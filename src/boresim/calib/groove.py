@@ -701,15 +701,40 @@ def synthetic_probe_stripe(
 # --------------------------------------------------------------------------- datasets
 
 
-def _frame_view(ds: Any, frame: dict[str, Any], camera: CameraModel, radius: float) -> ProbeView:
-    plane = Plane.from_list(frame["laser"]["planes_cam"][0])
-    return ProbeView(camera, plane, np.asarray(frame["T_bore_cam_virtual"], float), radius)
+def rig_plane_cam(ds: Any) -> Plane:
+    """The nominal light plane (virtual-camera frame) of the rig's probe and laser as drawn:
+    what :func:`stripe_frames_profiles` uses when no calibrated plane is given."""
+    from boresim.render import probe as P
+    from boresim.scene import Laser, Probe
+
+    probe = Probe.model_validate(ds.rig_section("probe"))
+    laser = Laser.model_validate(ds.rig_section("laser"))
+    D = P.working_distance_mm(probe, part_info(ds)["R"])
+    pl = P.sheet_planes_probe(probe, laser, D)[0]
+    pc = pl.transformed(P.invert_any(P.T_probe_cam_virtual(probe)))
+    return Plane.from_list(pc.as_list())
+
+
+def rig_view(ds: Any, frame: dict[str, Any], camera: CameraModel, plane_cam: Plane) -> ProbeView:
+    """The probe view of one stripe frame as the rig knows it: ``camera`` and ``plane_cam``
+    (calibrated), the probe as drawn (rig.json) at the frame's commanded stage position
+    (frames.json ``stage``)."""
+    from boresim.render import probe as P
+    from boresim.scene import Probe, ProbePose
+
+    probe = Probe.model_validate(ds.rig_section("probe"))
+    stage = frame.get("stage") or {}
+    if "z_mm" not in stage:
+        raise ValueError(f"frame {frame['id']!r}: frames.json gives no stage position (stage.z_mm)")
+    pose = ProbePose(z_mm=float(stage["z_mm"]), roll_deg=float(stage.get("roll_deg", 0.0)))
+    T = P.T_bore_probe(pose) @ P.T_probe_cam_virtual(probe)
+    return ProbeView(camera, plane_cam, T, part_info(ds)["R"])
 
 
 def part_info(ds: Any) -> dict[str, Any]:
-    """The dataset's part: ``{"kind", "R" (nominal bore radius, mm), "part" (scene dict)}``."""
-    scene = ds.scene or {}
-    part = scene.get("part") or {}
+    """The rig's part as drawn: ``{"kind", "R" (nominal bore radius, mm), "part" (rig.json
+    dict)}``."""
+    part = ds.rig_section("part")
     if part.get("kind") == "rifled_bore":
         return {"kind": "rifled_bore", "R": part.get("caliber_mm", 30.0) / 2.0, "part": part}
     return {
@@ -719,55 +744,35 @@ def part_info(ds: Any) -> dict[str, Any]:
     }
 
 
-def _noise_floor_dn(img: NDArray[Any], noise_model: dict[str, Any]) -> float:
-    """Image noise std (DN) for the stripe detector: the robust estimate from the image,
-    floored at the sensor's dark noise ``K·√(σ_read² + dark·t)`` when the camera's noise
-    model is known. With a black level of 0 the dark background clips at 0 DN and the
-    image estimate collapses to 0, which would make every noise speck a stripe."""
-    from boresim.calib.stripe import estimate_noise
-
-    est = estimate_noise(img)
-    if noise_model:
-        K = float(noise_model.get("gain_dn_per_e", 0.0))
-        dark = float(noise_model.get("dark_current_e_per_s", 0.0)) * 0.01
-        est = max(est, K * math.sqrt(float(noise_model.get("read_noise_e", 0.0)) ** 2 + dark))
-    return est
-
-
 def stripe_frames_profiles(
-    ds: Any, method: str = "steger", camera: CameraModel | None = None
+    ds: Any, camera: CameraModel, plane_cam: Plane | None = None, method: str = "steger"
 ) -> list[dict[str, Any]]:
-    """Extract the stripe of every stripe frame: v per column, triangulated z, truth.
+    """Extract the stripe of every stripe frame: v per column and its bore z, triangulated
+    through ``camera``, ``plane_cam`` (default: the rig's nominal plane) and the probe at
+    the commanded station (:func:`rig_view`).
 
     Returns one dict per frame: ``frame``, ``v`` (W,) px, ``z_mm`` (median bore z of the
-    stripe, NaN if none), ``truth_v`` (W,) and ``truth_depth`` (W,) when the dataset has
-    truth, ``result`` (the :class:`~boresim.calib.stripe.StripeCentres` or failure).
+    stripe, NaN if none), ``result`` (the :class:`~boresim.calib.stripe.StripeCentres` or
+    failure), ``view``.
     """
-    from boresim.calib.stripe import StripeCentres, extract_stripe
+    from boresim.calib.stripe import StripeCentres, extract_stripe, noise_floor_dn
 
-    cam = camera or ds.camera_model()
-    R = part_info(ds)["R"]
-    noise = dict(getattr(ds, "camera", {}).get("noise_model") or {})
+    plane = plane_cam if plane_cam is not None else rig_plane_cam(ds)
+    noise = ds.noise_model
     out = []
     for f in ds.of_kind("stripe"):
         img = ds.image(f)
-        res = extract_stripe(img, method, scan="cols", noise_dn=_noise_floor_dn(img, noise))
+        nf = noise_floor_dn(img, noise, float(f.get("exposure_s", 0.01)))
+        res = extract_stripe(img, method, scan="cols", noise_dn=nf)
         W = img.shape[1]
         v = res.position_px[:, 0] if isinstance(res, StripeCentres) else np.full(W, np.nan)
-        view = _frame_view(ds, f, cam, R)
+        view = rig_view(ds, f, camera, plane)
         ok = np.isfinite(v)
         z = math.nan
         if ok.any():
             _, _, zz = cylindrical(triangulate_bore(view, np.stack([np.nonzero(ok)[0], v[ok]], 1)))
             z = float(np.median(zz))
-        entry: dict[str, Any] = {"frame": f, "v": v, "z_mm": z, "result": res, "view": view}
-        try:
-            t = ds.truth(f)
-            entry["truth_v"] = np.asarray(t["stripe_px"])[0, :, 1]
-            entry["truth_depth"] = np.asarray(t["depth_mm"])[0]
-        except Exception:  # real data: no truth
-            pass
-        out.append(entry)
+        out.append({"frame": f, "v": v, "z_mm": z, "result": res, "view": view})
     return out
 
 
@@ -776,20 +781,14 @@ def stripe_frames_profiles(
 
 
 def part_features(ds: Any) -> dict[str, Any] | None:
-    """The part's feature table (the ``part`` block of features.json), or None.
+    """The feature table of the part as drawn (rig.json ``part``, by
+    :mod:`boresim.geometry.analytic`: the function that writes features.json at build
+    time), or None when the rig names no part."""
+    return features_of(ds.rig_section("part"))
 
-    Read from ``DATASET/features.json`` when the dataset carries one, else computed from the
-    scene in ``dataset.json`` by :mod:`boresim.geometry.analytic` (the same function writes
-    features.json at build time). Real data without a scene gives None.
-    """
-    import json
-    from pathlib import Path
 
-    path = Path(getattr(ds, "root", ".")) / "features.json"
-    if path.exists():
-        data = json.loads(path.read_text())
-        return dict(data.get("part", data))
-    part = (ds.scene or {}).get("part")
+def features_of(part: dict[str, Any] | None) -> dict[str, Any] | None:
+    """The feature table of a part block (a scene's or rig.json's ``part``)."""
     if not part:
         return None
     from boresim.geometry import analytic
@@ -1082,16 +1081,19 @@ class CylinderMeasurement:
 
 
 def measure_cylinder(
-    ds: Any, calibration: LaserCalibration | None, method: str = "steger"
+    ds: Any,
+    camera: CameraModel,
+    calibration: LaserCalibration | None,
+    plane_cam: Plane | None = None,
+    method: str = "steger",
 ) -> CylinderMeasurement | GrooveFailure:
     """Measure a calibration-cylinder dataset: plateau depths by the relative method (with
-    ``calibration``; NaN without) and by triangulation, scored against features.json."""
-    frames = stripe_frames_profiles(ds, method)
+    ``calibration``; NaN without) and by triangulation through ``camera`` and ``plane_cam``
+    (:func:`stripe_frames_profiles`), each next to the depth the drawing gives."""
+    frames = stripe_frames_profiles(ds, camera, plane_cam, method)
     if not frames:
         return GrooveFailure("no stripe frames")
-    scores = score_plateaus(
-        frames, calibration, part_features(ds), ds.camera.get("noise_model", {})
-    )
+    scores = score_plateaus(frames, calibration, part_features(ds), ds.noise_model)
     cloud = []
     for f in frames:
         v = f["v"]

@@ -1,9 +1,9 @@
-"""Observations from a dataset folder (DESIGN.md §6) or from a folder of real images.
+"""Observations from a dataset folder (docs/dataset.md) or from a folder of real images.
 
-A dataset gives the board of every checkerboard frame (``pattern``) and, being synthetic,
-its truth (``corners_px``, ``object_points_mm``, the true camera and poses); a folder of
-PNG/JPG images from a real camera needs the board on the command line. Corners are
-detected in the images (default) or, for dataset checks, taken from the truth.
+A dataset gives the board design of every checkerboard frame (``pattern``: inner corners
+and the nominal square size) and the image size (rig.json); a folder of PNG/JPG images from
+a real camera needs the board on the command line. Corners are always detected in the
+images: the truth of a synthetic dataset is read by :mod:`boresim.evaluate` only.
 """
 
 from __future__ import annotations
@@ -19,7 +19,6 @@ from numpy.typing import NDArray
 from boresim.calib import tolerances as tol
 from boresim.calib.detect import GuardedDetector, detect_corners
 from boresim.calib.observations import Observations, board_points
-from boresim.camera import CameraModel
 
 Array = NDArray[np.float64]
 log = logging.getLogger(__name__)
@@ -42,17 +41,18 @@ class FrameReport:
     n_corners: int = 0
     detector: str = ""
     time_s: float = 0.0
-    truth_rms_px: float | None = None  # detected vs true corners (synthetic datasets)
+
+    def to_dict(self) -> dict[str, Any]:
+        """The result file's entry (no timing: a result is the same on every run)."""
+        return {k: v for k, v in self.__dict__.items() if k != "time_s"}
 
 
 @dataclass
 class LoadedObservations:
-    """Observations plus the per-frame report and, for synthetic datasets, the truth."""
+    """Observations plus the per-frame report."""
 
     observations: Observations
     frames: list[FrameReport]
-    truth_camera: CameraModel | None = None
-    truth_poses: list[Array] | None = None
     info: dict[str, Any] = field(default_factory=dict)
 
 
@@ -76,17 +76,15 @@ def load_observations(
     *,
     board: tuple[int, int] | None = None,
     square_mm: float | None = None,
-    corners: str = "detect",
     timeout_s: float | None = tol.DETECT_TIMEOUT_S,
 ) -> LoadedObservations:
-    """Observations of the checkerboard frames in ``path``.
+    """Observations of the checkerboard frames in ``path``, detected in the images.
 
     Parameters
     ----------
     path : a dataset folder (with ``dataset.json``) or a folder of images.
     board : (nx, ny) inner corners; overrides the dataset's ``pattern`` (required for a
         folder of images). square_mm : square side, mm (required with ``board`` for images).
-    corners : "detect" (find them in the images) or "truth" (the dataset's corners_px).
     timeout_s : per-image guard of the detector (None runs it in-process, unguarded).
 
     Raises
@@ -97,12 +95,8 @@ def load_observations(
     root = Path(path)
     if not root.exists():
         raise InputError(f"{root}: no such file or folder")
-    if corners not in ("detect", "truth"):
-        raise InputError(f"corners must be 'detect' or 'truth', not {corners!r}")
     if (root / "dataset.json").exists():
-        return _from_dataset(root, board, square_mm, corners, timeout_s)
-    if corners == "truth":
-        raise InputError(f"{root}: not a dataset, so there is no truth to take corners from")
+        return _from_dataset(root, board, square_mm, timeout_s)
     return _from_images(root, board, square_mm, timeout_s)
 
 
@@ -110,7 +104,6 @@ def _from_dataset(
     root: Path,
     board: tuple[int, int] | None,
     square_mm: float | None,
-    corners: str,
     timeout_s: float | None,
 ) -> LoadedObservations:
     from boresim.dataset import DatasetError, open_dataset
@@ -122,16 +115,15 @@ def _from_dataset(
     frames = [f for f in ds.frames if f.get("kind") == "checkerboard"]
     if not frames:
         raise InputError(f"{root}: the dataset has no checkerboard frames")
-    truth_camera = ds.camera_model()
+    size = ds.rig_camera.get("image_size")
     objs: list[Array] = []
     imgs: list[Array] = []
     ids: list[str] = []
-    poses: list[Array] = []
     reports: list[FrameReport] = []
-    guard = GuardedDetector(timeout_s) if (timeout_s and corners == "detect") else None
+    guard = GuardedDetector(timeout_s) if timeout_s else None
     try:
         for fr in frames:
-            pat = fr.get("pattern", {})
+            pat = fr.get("pattern") or {}
             inner = tuple(board) if board else tuple(pat.get("inner_corners", ()))
             sq = square_mm if square_mm else pat.get("square_mm")
             if len(inner) != 2 or not sq:
@@ -139,67 +131,33 @@ def _from_dataset(
                     f"{root}: frame {fr['id']!r} has no pattern; give --board and --square-mm"
                 )
             nx, ny = int(inner[0]), int(inner[1])
-            truth: dict[str, Any] = {}
-            try:
-                truth = ds.truth(fr)
-            except DatasetError:
-                truth = {}
-            X = np.asarray(
-                truth.get("object_points_mm", board_points((nx, ny), float(sq))), dtype=np.float64
-            )
-            if board or len(X) != nx * ny:
-                X = board_points((nx, ny), float(sq))
-            q_true = truth.get("corners_px")
+            X = board_points((nx, ny), float(sq))
             rep = FrameReport(str(fr["id"]), str(fr.get("file", "")), False)
-            if corners == "truth":
-                if q_true is None:
-                    rep.reason = "no corners_px in truth"
-                    reports.append(rep)
-                    continue
-                vis = np.asarray(truth.get("visible", np.ones(len(q_true), bool)), bool)
-                q = np.asarray(q_true, dtype=np.float64)[vis]
-                Xv = X[vis]
-                rep.ok, rep.n_corners, rep.detector = True, int(vis.sum()), "truth"
-            else:
-                det = _detect(ds.image(fr), (nx, ny), guard)
-                rep.time_s = det.time_s
-                if not det:
-                    rep.reason = det.reason
-                    reports.append(rep)
-                    log.info("frame %s: %s", fr["id"], det.reason)
-                    continue
-                q, Xv = det.corners_px, X
-                if q_true is not None and len(q_true) == len(q) and np.all(np.isfinite(q_true)):
-                    qt = np.asarray(q_true, dtype=np.float64)
-                    if det.orientation_ambiguous and np.linalg.norm(q[::-1] - qt) < np.linalg.norm(
-                        q - qt
-                    ):
-                        q = q[::-1].copy()  # symmetric board: take the truth's orientation
-                    rep.truth_rms_px = float(np.sqrt(np.mean(np.sum((q - qt) ** 2, axis=1))))
-                rep.ok, rep.n_corners, rep.detector = True, len(q), det.detector
-            objs.append(Xv)
-            imgs.append(q)
+            try:
+                image = ds.image(fr)
+            except DatasetError as err:
+                raise InputError(str(err)) from None
+            det = _detect(image, (nx, ny), guard)
+            rep.time_s = det.time_s
+            if not det:
+                rep.reason = det.reason
+                reports.append(rep)
+                log.info("frame %s: %s", fr["id"], det.reason)
+                continue
+            rep.ok, rep.n_corners, rep.detector = True, len(det.corners_px), det.detector
+            objs.append(X)
+            imgs.append(det.corners_px)
             ids.append(str(fr["id"]))
-            if "T_cam_target" in fr:
-                poses.append(np.asarray(fr["T_cam_target"], dtype=np.float64))
             reports.append(rep)
     finally:
         if guard is not None:
             guard.close()
+    if not size:
+        raise InputError(f"{root}: rig.json gives no camera image_size")
     obs = Observations(
-        truth_camera.image_size,
-        objs,
-        imgs,
-        ids,
-        {"dataset": str(root), "corners": corners},
+        (int(size[0]), int(size[1])), objs, imgs, ids, {"dataset": root.name, "corners": "detect"}
     )
-    return LoadedObservations(
-        obs,
-        reports,
-        truth_camera,
-        poses if len(poses) == len(ids) else None,
-        {"dataset": str(root)},
-    )
+    return LoadedObservations(obs, reports, {"dataset": root.name})
 
 
 def _from_images(

@@ -896,93 +896,100 @@ def detect_dots(
     return out
 
 
-def views_from_dataset(
-    ds: Any, method: str = "steger"
-) -> list[tuple[StepTargetView, dict[str, Any]]]:
-    """Step-target views of every ``light_plane`` frame: dots by :func:`detect_dots` (seeded
-    by the truth pixels for correspondence only), stripe centres by
-    :func:`boresim.calib.stripe.extract_stripe` (one per column); pose left to PnP."""
-    from boresim.calib.groove import _noise_floor_dn
-    from boresim.calib.stripe import StripeCentres, extract_stripe
+def step_target_design(ds: Any) -> Any:
+    """The step target of the dataset's nominal rig (rig.json ``target``)."""
+    from boresim.scene import StepTarget
 
+    t = ds.rig_section("target")
+    if t.get("kind") != "step_target":
+        raise ValueError(f"{ds.root}: rig.json describes no step target")
+    return StepTarget.model_validate(t)
+
+
+def views_from_dataset(
+    ds: Any, camera: CameraModel, method: str = "steger"
+) -> list[tuple[StepTargetView, dict[str, Any]]]:
+    """Step-target views of every ``light_plane`` frame, from the images alone: dots found
+    and ordered by :func:`boresim.calib.dots.find_step_target_dots` on the nominal target
+    layout (rig.json) with ``camera``; stripe centres by
+    :func:`boresim.calib.stripe.extract_stripe` (one per column); pose left to PnP.
+
+    Returns (view, info) pairs; ``info`` has ``frame`` and ``dots`` (the detector's result,
+    falsy with a reason when the dots were not found; such a view has no rows).
+    """
+    from boresim.calib.dots import find_step_target_dots
+    from boresim.calib.stripe import StripeCentres, extract_stripe, noise_floor_dn
+    from boresim.geometry.targets import step_target_points
+
+    design = step_target_design(ds)
+    obj = step_target_points(design)
     out = []
-    cam = ds.camera_model()
-    noise_model = dict(getattr(ds, "camera", {}).get("noise_model") or {})
     for f in ds.of_kind("light_plane"):
         img = ds.image(f).astype(np.float64)
-        t = ds.truth(f)
-        obj = np.asarray(t["object_points_mm"], float)
-        exp = np.asarray(t["points_px"], float)
-        scene = ds.scene or {}
-        dia = float((scene.get("target") or {}).get("point_diameter_mm", 1.0))
-        Z = float(np.nanmedian(np.asarray(t["points_cam_mm"])[..., 2]))
-        r_px = 0.5 * dia * float(cam.K[0, 0]) / Z
         # the noise floor matters: a dim frame's dark background clips at 0 DN, the image
         # estimate collapses to 0 and every noise speck becomes a stripe centre
-        noise = _noise_floor_dn(img, noise_model)
-        dots = detect_dots(img, exp.reshape(-1, 2), max(r_px, 1.5), noise).reshape(exp.shape)
+        noise = noise_floor_dn(img, ds.noise_model, float(f.get("exposure_s", 0.01)))
+        dots = find_step_target_dots(
+            img, obj, camera, noise, dot_diameter_mm=design.point_diameter_mm
+        )
+        rows_obj = list(obj) if dots else []
+        rows_img = list(dots.points_px) if dots else []
         res = extract_stripe(img, method, scan="cols", noise_dn=noise)
         stripe = (
             res.points_px(good_only=True) if isinstance(res, StripeCentres) else np.zeros((0, 2))
         )
-        view = StepTargetView(list(obj), list(dots), stripe, None, f["id"])
-        out.append((view, {"frame": f, "truth": t}))
+        view = StepTargetView(rows_obj, rows_img, stripe, None, f["id"])
+        out.append((view, {"frame": f, "dots": dots}))
     return out
 
 
-def light_plane_dataset(ds: Any, method: str = "steger") -> dict[str, Any]:
-    """Light plane of a dataset's ``light_plane`` frames, seed 1 Table 2, and (for
-    synthetic datasets) the errors against the truth.
+def light_plane_dataset(ds: Any, camera: CameraModel, method: str = "steger") -> dict[str, Any]:
+    """Light plane of a dataset's ``light_plane`` frames and seed 1 Table 2, from the images,
+    the nominal target and the calibrated ``camera``.
 
     Frames whose stripe runs along a row (:func:`in_plane_rows`) are the Table-2 check
     views; the others give control points (Eq. 5) and the plane. Poses are solved from
-    the detected feature points (PnP with the dataset's intrinsics).
+    the detected feature points (PnP with ``camera``).
 
     Returns
     -------
     dict: ``result`` (:class:`LightPlaneResult` or falsy failure), ``table2`` (see
-    :func:`table2`, plus ``std_mm`` per pair), ``truth`` (angle_mrad, offset_um,
-    bound ratios; absent without truth), ``dot_rms_px`` (detected vs truth pixels, when known),
-    ``views`` (ids).
+    :func:`table2`, plus ``std_mm`` per pair), ``views`` (ids of the views with dots),
+    ``dots`` (per frame id: the dot pixels, or the reason none were found),
+    ``dot_reprojection_px`` (RMS of the dots against their PnP pose: the pixel noise the
+    Table-2 standard deviations assume).
     """
-    pairs = views_from_dataset(ds, method)
-    cam = ds.camera_model()
-    views = [v for v, _ in pairs]
-    out: dict[str, Any] = {"views": [v.view_id for v in views]}
-    res = calibrate_light_plane(views, cam)
+    pairs = views_from_dataset(ds, camera, method)
+    dots = {
+        info["frame"]["id"]: (
+            np.asarray(info["dots"].points_px).tolist() if info["dots"] else info["dots"].reason
+        )
+        for _, info in pairs
+    }
+    views = [v for v, info in pairs if info["dots"]]
+    out: dict[str, Any] = {"views": [v.view_id for v in views], "dots": dots}
+    res = calibrate_light_plane(views, camera)
     out["result"] = res
-    errs = []
-    for v, info in pairs:
-        tq = info["truth"].get("points_px") if info.get("truth") is not None else None
-        if tq is not None:
-            errs.append((np.asarray(v.rows_image_px, dtype=np.float64) - tq).reshape(-1))
-    sig_q = float(np.sqrt(np.nanmean(np.concatenate(errs) ** 2))) if errs else math.nan
-    out["dot_rms_px"] = sig_q
+    reproj = [info["dots"].rms_px for _, info in pairs if info["dots"]]
+    sig_q = float(np.sqrt(np.mean(np.square(reproj)))) if reproj else math.nan
+    out["dot_reprojection_px"] = sig_q
     if not isinstance(res, LightPlaneResult):
         return out
-    rows = in_plane_rows(views, cam)
+    rows = in_plane_rows(views, camera)
     t2 = table2(
-        cam, res.plane, [q for _, _, q in rows], [views[a].rows_object_mm[b] for a, b, _ in rows]
+        camera,
+        res.plane,
+        [q for _, _, q in rows],
+        [views[a].rows_object_mm[b] for a, b, _ in rows],
     )
     if rows:
-        # pixel noise of the dots: from the truth when known, else 0.1 px (seed 1's level)
-        s_px = sig_q if math.isfinite(sig_q) else 0.1
-        stds = [table2_std_mm(cam, res.fit, q, s_px) for _, _, q in rows]
+        # pixel noise of the dots: their PnP reprojection RMS (per axis), else seed 1's 0.1 px
+        s_px = sig_q / math.sqrt(2.0) if math.isfinite(sig_q) and sig_q > 0 else 0.1
+        stds = [table2_std_mm(camera, res.fit, q, s_px) for _, _, q in rows]
         for k, v in t2["distances"].items():
             v["std_mm"] = float(
                 math.sqrt(np.mean([sd[k] ** 2 for sd in stds])) / math.sqrt(len(stds))
             )
     t2["check_views"] = [views[a].view_id for a, _, _ in rows]
     out["table2"] = t2
-    if pairs and "plane_cam" in (pairs[0][1].get("truth") or {}):
-        true = Plane.from_list(pairs[0][1]["truth"]["plane_cam"])
-        a = plane_angle_rad(res.plane, true)
-        o = plane_offset_error_mm(res.plane, true)
-        out["truth"] = {
-            "plane_cam": true.canonical().as_list(),
-            "angle_error_mrad": 1e3 * a,
-            "offset_error_um": 1e3 * o,
-            "angle_bound_ratio": a / res.fit.angle_std_rad,
-            "offset_bound_ratio": abs(o) / res.fit.offset_std_mm,
-        }
     return out

@@ -1113,25 +1113,20 @@ class FringePose:
 
     Attributes
     ----------
-    pose_index : index into the scene's ``trajectory.target_poses``.
-    T_cam_target : (4, 4) true pose (from frames.json; synthetic datasets).
+    pose_index : the board pose (frame ids ``fringe-PPPP-…``).
     stacks : one :class:`~boresim.calib.fringe.FrameStack` per (pattern set, axis).
     white, black : (H, W) DN of the full-on / full-off frames, or None.
-    truth : the pose's truth arrays (proj_uv, mask, position_cam_mm) when present.
-    T_cam_proj : (4, 4) true projector pose from frames.json, or None.
+    frame_ids : the frames, in the order read.
     """
 
     pose_index: int
-    T_cam_target: Array | None
     stacks: list[fr.FrameStack]
     white: Array | None
     black: Array | None
-    truth: dict[str, NDArray[Any]]
-    T_cam_proj: Array | None
     frame_ids: list[str]
 
 
-def load_fringe_poses(root: str | Path, *, with_truth: bool = True) -> dict[int, FringePose]:
+def load_fringe_poses(root: str | Path) -> dict[int, FringePose]:
     """Group a dataset's ``kind = "fringe"`` frames by board pose and pattern set.
 
     Frame ids ``fringe-PPPP-SS-KIND-AXIS-KK`` (``boresim.render.fringe``) give the pose and
@@ -1187,18 +1182,7 @@ def load_fringe_poses(root: str | Path, *, with_truth: bool = True) -> dict[int,
                     )
                     continue
                 stacks.append(fr.FrameStack(spec, imgs))
-        f0 = meta[pose]
-        truth: dict[str, NDArray[Any]] = {}
-        if with_truth:
-            # the renderer writes the pose's truth once and names that frame in the others
-            ref = f0.get("truth_frame")
-            try:
-                truth = ds.truth(ds.frame(str(ref)) if ref else f0)
-            except Exception as err:
-                log.info("pose %d: no truth (%s)", pose, err)
-        T_ct = np.asarray(f0["T_cam_target"], float) if "T_cam_target" in f0 else None
-        T_cp = np.asarray(f0["T_cam_proj"], float) if "T_cam_proj" in f0 else None
-        out[pose] = FringePose(pose, T_ct, stacks, white, black, truth, T_cp, ids)
+        out[pose] = FringePose(pose, stacks, white, black, ids)
     return out
 
 
@@ -1215,21 +1199,6 @@ def saturation_level_dn(camera_json: Mapping[str, Any]) -> float | None:
     return min(levels) if levels else None
 
 
-def true_projector(root: str | Path) -> tuple[CameraModel | None, Array | None]:
-    """The true projector model and ``T_cam_proj`` of a synthetic dataset (or None)."""
-    from boresim.dataset import open_dataset
-
-    ds = open_dataset(root)
-    scene = ds.scene or {}
-    pj = scene.get("projector")
-    if not isinstance(pj, dict):
-        return None, None
-    from boresim.scene import Projector
-
-    p = Projector.model_validate(pj)
-    return p.model(), p.T_cam_proj.matrix()
-
-
 def decode_dataset(
     root: str | Path, *, phase: str = "trapezoidal", **kwargs: Any
 ) -> tuple[dict[int, fr.Correspondence | fr.FringeFailure], dict[int, FringePose]]:
@@ -1239,12 +1208,12 @@ def decode_dataset(
     ds = open_dataset(root)
     poses = load_fringe_poses(root)
     size = None
-    pj = (ds.scene or {}).get("projector")
-    if isinstance(pj, dict) and "resolution" in pj:
+    pj = ds.rig_section("projector")
+    if "resolution" in pj:
         size = (int(pj["resolution"][0]), int(pj["resolution"][1]))
     if size is None:
-        raise ValueError(f"{root}: the dataset does not say the projector's resolution")
-    sat = saturation_level_dn(ds.camera)
+        raise ValueError(f"{root}: rig.json does not give the projector's resolution")
+    sat = saturation_level_dn(ds.rig_camera)
     out: dict[int, fr.Correspondence | fr.FringeFailure] = {}
     for i, fp in poses.items():
         out[i] = fr.decode_correspondence(
@@ -1261,46 +1230,14 @@ def decode_dataset(
 
 @dataclass
 class DatasetCalibration:
-    """``boresim calibrate projector`` on one dataset: results per transfer method + truth."""
+    """``boresim calibrate projector`` on one dataset: results per transfer method."""
 
     results: dict[str, ProjectorCalibration]
-    decode_errors: dict[int, dict[str, float]]
     decode_failures: dict[int, str]
     flag_counts: dict[int, dict[str, int]]
-    true_camera: CameraModel | None
-    true_projector: CameraModel | None
-    true_T_cam_proj: Array | None
     magnification: float
+    corrs: dict[str, fr.Correspondence] = field(default_factory=dict, repr=False)
     info: dict[str, Any] = field(default_factory=dict)
-
-    def evaluation(self) -> dict[str, Any]:
-        """Errors against the truth, per transfer method and stereo solver."""
-        ev: dict[str, Any] = {}
-        for name, r in self.results.items():
-            e: dict[str, Any] = {}
-            for key, cal in (
-                ("camera", r.camera),
-                ("projector", r.projector),
-                ("projector_opencv", r.projector_opencv),
-            ):
-                truth = self.true_camera if key == "camera" else self.true_projector
-                if isinstance(cal, CalibrationResult) and truth is not None:
-                    e[key] = {**intrinsic_errors(cal.camera, truth), "rms_px": cal.rms_px}
-            for key, st in (
-                ("stereo", r.stereo),
-                ("stereo_joint", r.stereo_joint),
-                ("stereo_opencv", r.stereo_opencv),
-            ):
-                if isinstance(st, StereoResult):
-                    d: dict[str, Any] = {
-                        "rms_camera_px": st.rms_camera_px,
-                        "rms_projector_px": st.rms_projector_px,
-                    }
-                    if self.true_T_cam_proj is not None:
-                        d.update(pose_error(st.T_cam_proj, self.true_T_cam_proj))
-                    e[key] = d
-            ev[name] = e
-        return ev
 
     def to_dict(self) -> dict[str, Any]:
         best = self.results.get("homography") or next(iter(self.results.values()), None)
@@ -1320,8 +1257,6 @@ class DatasetCalibration:
         return {
             "selected": sel,
             "results": {k: v.to_dict() for k, v in self.results.items()},
-            "evaluation": self.evaluation(),
-            "decode_errors_vs_truth": {str(k): v for k, v in self.decode_errors.items()},
             "decode_failures": {str(k): v for k, v in self.decode_failures.items()},
             "flag_counts": {str(k): v for k, v in self.flag_counts.items()},
             "magnification_dmd_per_camera_px": self.magnification,
@@ -1333,7 +1268,6 @@ def calibrate_projector_dataset(
     root: str | Path,
     *,
     transfers: Sequence[str] = TRANSFER_METHODS,
-    corners: str = "detect",
     phase: str = "trapezoidal",
     flags: CalibrationFlags | None = None,
     timeout_s: float | None = None,
@@ -1341,18 +1275,17 @@ def calibrate_projector_dataset(
     """Camera, projector and stereo calibration from a dataset's checkerboard + fringe frames.
 
     Checkerboard frame ``checkerboard-PPPP`` and fringe frames ``fringe-PPPP-…`` of the same
-    pose index PPPP are paired. Corners come from ``boresim.calib.io.load_observations``
-    (detected, or the truth with ``corners="truth"``).
+    pose index PPPP are paired. Corners are detected
+    (``boresim.calib.io.load_observations``).
     """
     import re
 
     from boresim.calib.io import load_observations
 
-    loaded = load_observations(root, corners=corners, timeout_s=timeout_s)
-    corrs_by_pose, poses = decode_dataset(root, phase=phase)
+    loaded = load_observations(root, timeout_s=timeout_s)
+    corrs_by_pose, _ = decode_dataset(root, phase=phase)
     corrs: dict[str, fr.Correspondence] = {}
     failures: dict[int, str] = {}
-    errors: dict[int, dict[str, float]] = {}
     counts: dict[int, dict[str, int]] = {}
     for vid in loaded.observations.view_ids:
         m = re.match(r"checkerboard-(\d+)$", vid)
@@ -1367,22 +1300,15 @@ def calibrate_projector_dataset(
             failures[i] = c.reason
             continue
         counts[i] = fr.flag_counts(c.flags)
-        t = poses[i].truth
-        if "proj_uv" in t:
-            errors[i] = c.error_vs(t["proj_uv"], t.get("mask"))
     results = {}
     for tm in transfers:
         results[tm] = calibrate_projector(loaded.observations, corrs, tm, flags=flags)
-    true_p, T_cp = true_projector(root)
     mags = [magnification(c) for c in corrs.values()]
     return DatasetCalibration(
         results,
-        errors,
         failures,
         counts,
-        loaded.truth_camera,
-        true_p,
-        T_cp,
         float(np.nanmedian(mags)) if mags else float("nan"),
-        {"dataset": str(root), "corners": corners, "phase": phase, "views_paired": len(corrs)},
+        corrs,
+        {"dataset": Path(root).name, "phase": phase, "views_paired": len(corrs)},
     )

@@ -114,6 +114,67 @@ class CalibrationResult:
             d["observations"] = self.observations.to_dict()
         return d
 
+    @classmethod
+    def from_dict(cls, d: dict[str, Any]) -> CalibrationResult:
+        """Read back :meth:`to_dict` (with its observations)."""
+        obs = Observations.from_dict(d["observations"])
+        ids = obs.view_ids
+        return cls(
+            method=str(d["method"]),
+            camera=CameraModel(
+                (int(d["image_size"][0]), int(d["image_size"][1])),
+                np.asarray(d["K"], np.float64),
+                np.asarray(d["dist"], np.float64),
+            ),
+            T_cam_target=[np.asarray(d["T_cam_target"][v], np.float64) for v in ids],
+            std=np.array([d["std"][n] for n in INTRINSIC_NAMES], np.float64),
+            covariance=np.asarray(d["covariance"], np.float64),
+            pose_std=np.asarray(d["pose_std"], np.float64),
+            rms_px=float(d["rms_px"]),
+            rms_per_view_px=np.array([d["rms_per_view_px"][v] for v in ids], np.float64),
+            sigma_px=float(d["sigma_px"]),
+            dof=int(d["dof"]),
+            free=np.array([d["free"][n] for n in INTRINSIC_NAMES], bool),
+            observations=obs,
+            flags=CalibrationFlags(**d.get("flags", {})),
+            options=dict(d.get("options", {})),
+            notes=list(d.get("notes", [])),
+            info=dict(d.get("info", {})),
+        )
+
+
+class CameraFileError(ValueError):
+    """A camera calibration file that cannot be used (the message says why)."""
+
+
+def read_camera(path: str | os.PathLike[str], method: str | None = None) -> CameraModel:
+    """The calibrated camera of a ``boresim calibrate camera`` result file (its ``camera``
+    block, or the ``results[method]`` one) or of an OpenCV FileStorage YAML."""
+    p = Path(path)
+    if not p.is_file():
+        raise CameraFileError(f"{p}: no such camera calibration file")
+    if p.suffix in (".yaml", ".yml", ".xml"):
+        return read_opencv_yaml(p)
+    try:
+        d = json.loads(p.read_text())
+    except (json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise CameraFileError(f"{p}: not a JSON camera calibration ({err})") from None
+    block = (d.get("results") or {}).get(method) if method else d.get("camera")
+    if not isinstance(block, dict) or not block.get("ok", True) or "K" not in block:
+        what = f"results.{method}" if method else "camera"
+        raise CameraFileError(f"{p}: no successful calibration in '{what}'")
+    try:
+        cam = CameraModel(
+            (int(block["image_size"][0]), int(block["image_size"][1])),
+            np.asarray(block["K"], np.float64),
+            np.asarray(block["dist"], np.float64),
+        )
+    except (KeyError, TypeError, ValueError) as err:
+        raise CameraFileError(f"{p}: camera block unreadable ({err})") from None
+    if not (np.all(np.isfinite(cam.K)) and np.all(np.isfinite(cam.dist))):
+        raise CameraFileError(f"{p}: the calibrated camera is not finite")
+    return cam
+
 
 @dataclass
 class CalibrationFailure:

@@ -947,3 +947,17 @@ def centre_errors(result: StripeCentres, truth: Any) -> Array:
         t = np.where(near <= 1.0, t, np.nan)
         out[:, k] = result.position_px[:, k] - t
     return out
+
+
+def noise_floor_dn(img: NDArray[Any], noise_model: dict[str, Any], exposure_s: float = 0.01
+) -> float:
+    """Image noise std (DN) for the stripe detector: the robust estimate from the image,
+    floored at the sensor's dark noise ``K·√(σ_read² + dark·t)`` when the camera's noise
+    model is known. With a black level of 0 the dark background clips at 0 DN and the
+    image estimate collapses to 0, which would make every noise speck a stripe."""
+    est = estimate_noise(img)
+    if noise_model:
+        K = float(noise_model.get("gain_dn_per_e", 0.0))
+        dark = float(noise_model.get("dark_current_e_per_s", 0.0)) * float(exposure_s)
+        est = max(est, K * math.sqrt(float(noise_model.get("read_noise_e", 0.0)) ** 2 + dark))
+    return est

@@ -204,8 +204,10 @@ def check_dataset(root: str | Path, progress: Progress | None = None) -> CheckRe
     from boresim.check.lightplane import check_light_plane
     from boresim.check.stripe import check_stripe
     from boresim.dataset import open_dataset
+    from boresim.evaluate.truth import has_truth, open_truth
 
     ds = open_dataset(root)
+    truth_set = open_truth(root) if has_truth(root) else None
     report = CheckReport(Path(root))
     per_frame: dict[str, Callable[[files.Loaded, FrameCheck], None]] = {
         "checkerboard": check_checkerboard,
@@ -230,7 +232,7 @@ def check_dataset(root: str | Path, progress: Progress | None = None) -> CheckRe
             continue
         fc = FrameCheck(str(frame.get("id", f"#{n}")), str(frame.get("kind", "?")))
         report.frames.append(fc)
-        loaded = files.load_frame(ds, frame, fc)
+        loaded = files.load_frame(ds, truth_set, frame, fc)
         if loaded is not None:
             fn = per_frame.get(fc.kind)
             if fc.kind == "fringe":

@@ -13,6 +13,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boresim.dataset import Dataset
+from boresim.evaluate.truth import Truth
 
 if TYPE_CHECKING:
     from boresim.check import FrameCheck
@@ -117,11 +118,23 @@ def _finite_problems(kind: str, t: Mapping[str, NDArray[Any]]) -> list[str]:
     return out
 
 
-def load_frame(ds: Dataset, frame: Mapping[str, Any], fc: FrameCheck) -> Loaded | None:
-    """Run the file checks of one frame; its image and truth, or None (problems noted)."""
-    w_, h_ = (int(v) for v in ds.camera.get("image_size", (0, 0)))
+def load_frame(
+    ds: Dataset, truth_set: Truth | None, frame: Mapping[str, Any], fc: FrameCheck
+) -> Loaded | None:
+    """Run the file checks of one frame; its image and truth, or None (problems noted).
+    ``frame`` of the returned :class:`Loaded` is the frames.json entry merged with the
+    frame's true metadata (when the dataset has truth)."""
+    camera = truth_set.camera if truth_set is not None else ds.rig_camera
+    w_, h_ = (int(v) for v in camera.get("image_size", (0, 0)))
     size = (w_, h_)
-    bit_depth = int(ds.camera.get("bit_depth") or 16)
+    bit_depth = int(camera.get("bit_depth") or 16)
+    true_meta: dict[str, Any] = {}
+    if truth_set is not None:
+        true_meta = truth_set.frames.get(str(frame.get("id")), {})
+        if not true_meta:
+            fc.problems.append("no entry in truth/truth.json")
+            return None
+    frame = {**frame, **true_meta}
     img_path = _inside(ds.root, frame.get("file"))
     if img_path is None:
         fc.problems.append(f"image path {frame.get('file')!r} is not a file inside the dataset")
@@ -142,7 +155,7 @@ def load_frame(ds: Dataset, frame: Mapping[str, Any], fc: FrameCheck) -> Loaded 
     if top > 2**bit_depth - 1:
         fc.problems.append(f"{frame.get('file')}: value {top} above the {bit_depth}-bit range")
     truth: dict[str, NDArray[Any]] = {}
-    ref = frame.get("truth")
+    ref = frame.get("arrays")
     if frame.get("kind") == "fringe" and frame.get("truth_frame") not in (None, frame.get("id")):
         ref = None  # pattern frames share the first frame's truth (checked with it)
     if ref is not None:
@@ -164,4 +177,4 @@ def load_frame(ds: Dataset, frame: Mapping[str, Any], fc: FrameCheck) -> Loaded 
 
     if fc.problems:
         return None
-    return Loaded(frame, img.astype(np.float64), truth, ds.camera, bit_depth)
+    return Loaded(frame, img.astype(np.float64), truth, camera, bit_depth)

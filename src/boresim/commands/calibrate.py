@@ -49,12 +49,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     cam.add_argument("--yaml", help="OpenCV FileStorage YAML (default: next to RESULT.json)")
     cam.add_argument("--board", type=_board, help="inner corners NXxNY (e.g. 10x7)")
     cam.add_argument("--square-mm", type=float, help="square side in mm")
-    cam.add_argument(
-        "--corners",
-        choices=("detect", "truth"),
-        default="detect",
-        help="detect corners in the images, or take the dataset's truth",
-    )
     cam.add_argument("--estimate-k3", action="store_true", help="estimate k3 (default fixed 0)")
     cam.add_argument("--fix-tangential", action="store_true", help="fix p1 = p2 = 0")
     cam.add_argument("--estimate-skew", action="store_true", help="estimate skew (Zhang only)")
@@ -107,7 +101,7 @@ def run(args: argparse.Namespace) -> int:
 def _run_camera(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from boresim.calib import CalibrationFlags, calibrate_camera, calibrate_with_holdout, evaluate
+    from boresim.calib import CalibrationFlags, calibrate_camera, calibrate_with_holdout
     from boresim.calib.io import InputError, load_observations
     from boresim.calib.result import CalibrationResult, write_json_atomic, write_opencv_yaml
     from boresim.cli import StageFailure, UsageError
@@ -121,7 +115,6 @@ def _run_camera(args: argparse.Namespace) -> int:
             args.dataset,
             board=args.board,
             square_mm=args.square_mm,
-            corners=args.corners,
             timeout_s=args.timeout_s or None,
         )
     except InputError as err:
@@ -134,7 +127,7 @@ def _run_camera(args: argparse.Namespace) -> int:
     )
     methods = ["zhang", "tsai", "opencv"] if args.method == "all" else [args.method]
     results: dict[str, Any] = {}
-    evals: dict[str, Any] = {}
+    held_obs = None
     for m in methods:
         opts = {"principal_point": args.principal_point} if m == "tsai" else {}
 
@@ -146,26 +139,27 @@ def _run_camera(args: argparse.Namespace) -> int:
         else:
             res, held = cal(obs), None
         results[m] = res
-        if isinstance(res, CalibrationResult) and loaded.truth_camera is not None:
-            idx = [obs.view_ids.index(v) for v in res.observations.view_ids]
-            poses = [loaded.truth_poses[i] for i in idx] if loaded.truth_poses else None
-            evals[m] = evaluate(loaded.truth_camera, res, holdout=held, truth_poses=poses)
-        elif isinstance(res, CalibrationResult) and held is not None:
+        if isinstance(res, CalibrationResult) and held is not None and held.n_views:
             from boresim.calib.evaluate import solve_pose
             from boresim.calib.model import rms
 
             r = solve_pose(res.camera, held.object_points[0], held.image_points[0])[1]
             res.info["holdout_rms_px"] = rms(r)
             res.info["holdout_view"] = held.view_ids[0]
+            held_obs = held
 
     out = Path(args.output)
-    payload = {
+    primary = next((r for r in results.values() if r), None)
+    payload: dict[str, Any] = {
+        "kind": "camera_calibration",
         "command": " ".join(["boresim", *sys.argv[1:]]),
-        "input": str(args.dataset),
-        "frames": [f.__dict__ for f in loaded.frames],
+        "input": Path(args.dataset).name,
+        "frames": [f.to_dict() for f in loaded.frames],
+        "camera": primary.to_dict(include_observations=False) if primary else None,
         "results": {m: r.to_dict() for m, r in results.items()},
-        "evaluation": {m: e.to_dict() for m, e in evals.items()},
     }
+    if held_obs is not None:
+        payload["holdout"] = held_obs.to_dict()
     write_json_atomic(out, payload)
     written = [str(out)]
     for m, r in results.items():
@@ -178,14 +172,31 @@ def _run_camera(args: argparse.Namespace) -> int:
                 )
             )
             written.append(str(write_opencv_yaml(y, r)))
-    _print(loaded, results, evals, written)
+    # Scoring against the truth, when the dataset has one, goes to a file of its own: the
+    # result above is byte for byte the same with or without truth/.
+    evals, true_camera = {}, None
+    from boresim.evaluate.truth import has_truth
+
+    if has_truth(args.dataset):
+        from boresim.evaluate.score import score_result_file
+
+        scored = score_result_file(out, args.dataset)
+        evals, true_camera = scored.evaluations, scored.true_camera
+        written.append(str(scored.path))
+    _print(loaded, results, evals, written, true_camera)
     failed = [f"{m}: {r.reason}" for m, r in results.items() if not r]
     if failed:
         raise StageFailure("; ".join(failed))
     return 0
 
 
-def _print(loaded: Any, results: dict[str, Any], evals: dict[str, Any], written: list[str]) -> None:
+def _print(
+    loaded: Any,
+    results: dict[str, Any],
+    evals: dict[str, Any],
+    written: list[str],
+    truth: Any = None,
+) -> None:
     from rich.table import Table
 
     from boresim.commands import console
@@ -197,12 +208,8 @@ def _print(loaded: Any, results: dict[str, Any], evals: dict[str, Any], written:
     for f in frames:
         if not f.ok:
             con.print(f"  [yellow]{f.view_id}[/]: {f.reason}")
-    errs = [f.truth_rms_px for f in frames if f.truth_rms_px is not None]
-    if errs:
-        con.print(f"detected vs true corners: RMS {max(errs):.3f} px (worst image)")
     ok = {m: r for m, r in results.items() if r}
     if ok:
-        truth = loaded.truth_camera
         t = Table(title="camera calibration (value ± std)")
         t.add_column("param")
         for m in ok:
@@ -233,10 +240,13 @@ def _print(loaded: Any, results: dict[str, Any], evals: dict[str, Any], written:
         if tv is not None:
             row += [f"{next(iter(evals.values())).truth_rms_px:.4f}"] + [""] * len(ok)
         t.add_row(*row)
-        if any(e.holdout_rms_px is not None for e in evals.values()):
+        if any("holdout_rms_px" in r.info for r in ok.values()):
             row = [
                 "hold-out RMS px",
-                *[f"{evals[m].holdout_rms_px:.4f}" if m in evals else "" for m in ok],
+                *[
+                    f"{r.info['holdout_rms_px']:.4f}" if "holdout_rms_px" in r.info else ""
+                    for r in ok.values()
+                ],
             ]
             t.add_row(*row, *([""] * (len(ok) + 1)) if tv is not None else ())
         con.print(t)

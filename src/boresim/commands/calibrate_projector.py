@@ -26,12 +26,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="corner transfer into the projector (default: both, side by side)",
     )
     p.add_argument(
-        "--corners",
-        choices=("detect", "truth"),
-        default="detect",
-        help="detect the camera's corners, or take the dataset's truth",
-    )
-    p.add_argument(
         "--phase",
         choices=("trapezoidal", "sinusoidal"),
         default="trapezoidal",
@@ -49,18 +43,22 @@ def _f(v: Any, fmt: str = "{:.4g}") -> str:
     return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else fmt.format(v)
 
 
-def format_report(rep: Any) -> str:
-    """Text report of a :class:`~boresim.calib.projector.DatasetCalibration`."""
+def format_report(
+    rep: Any, score: dict[str, Any] | None = None, decode: dict[int, Any] | None = None
+) -> str:
+    """Text report of a :class:`~boresim.calib.projector.DatasetCalibration`, with the
+    score against the truth (:func:`boresim.evaluate.projector.score_projector`) and the
+    decode errors when the dataset has truth."""
     from boresim.calib.model import intrinsics_vector
 
     lines: list[str] = []
-    ev = rep.evaluation()
-    if rep.decode_errors:
+    ev = (score or {}).get("methods", {})
+    if decode:
         lines.append("decode vs true projector coordinates (DMD px):")
         lines.append(
             f"  {'pose':>4} {'coverage':>8} {'u RMS':>7} {'v RMS':>7} {'u max':>7} {'v max':>7}"
         )
-        for i, e in sorted(rep.decode_errors.items()):
+        for i, e in sorted(decode.items()):
             lines.append(
                 f"  {i:>4} {e['coverage']:>8.3f} {_f(e.get('u_rms_px')):>7} "
                 f"{_f(e.get('v_rms_px')):>7} {_f(e.get('u_max_px')):>7} "
@@ -75,8 +73,8 @@ def format_report(rep: Any) -> str:
         lines.append(f"== corner transfer: {tm} ==")
         head = f"  {'':<22}" + "".join(f"{n:>10}" for n in names) + f"{'RMS px':>10}"
         lines.append(head)
-        if rep.true_projector is not None:
-            tv = intrinsics_vector(rep.true_projector)
+        if score and score.get("true_projector") is not None:
+            tv = intrinsics_vector(score["true_projector"])
             lines.append(
                 f"  {'projector truth':<22}" + "".join(f"{tv[idx[n]]:>10.4g}" for n in names)
             )
@@ -147,16 +145,34 @@ def run(args: argparse.Namespace) -> int:
         rep = calibrate_projector_dataset(
             args.dataset,
             transfers=transfers,
-            corners=args.corners,
             phase=args.phase,
             timeout_s=args.timeout_s or None,
         )
     except (InputError, DatasetError, ValueError) as err:
         raise UsageError(str(err)) from None
-    payload = {"command": " ".join(sys.argv), **rep.to_dict()}
+    payload = {
+        "kind": "projector_calibration",
+        "command": " ".join(["boresim", *sys.argv[1:]]),
+        "input": Path(args.dataset).name,
+        **rep.to_dict(),
+    }
     write_json_atomic(args.output, payload)
-    print(format_report(rep))
-    print(f"\nwrote {args.output}")
+    written = [str(args.output)]
+    score = decode = None
+    from boresim.evaluate.truth import has_truth
+
+    if has_truth(args.dataset):
+        from boresim.evaluate.projector import decode_errors, true_projector
+        from boresim.evaluate.score import score_result_file
+        from boresim.evaluate.truth import open_truth
+
+        scored = score_result_file(args.output, args.dataset)
+        truth = open_truth(args.dataset)
+        score = {**scored.section, "true_projector": true_projector(truth)[0]}
+        decode = decode_errors(rep.corrs, truth)
+        written.append(str(scored.path))
+    print(format_report(rep, score, decode))
+    print(f"\nwrote {', '.join(written)}")
     if not any(bool(r) for r in rep.results.values()):
         reasons = "; ".join(
             f"{k}: {getattr(r.projector, 'reason', '') or getattr(r.stereo, 'reason', '')}"

@@ -11,93 +11,126 @@ Writes a PLY point cloud of the inner surface (bore frame), ``measure.json`` and
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("dataset", help="dataset folder with stripe frames")
     p.add_argument(
-        "--calibration",
-        default=None,
-        help="laser_calibration.json (default DATASET/laser/laser_calibration.json;"
-        " without one only triangulation is used)",
+        "--camera",
+        required=True,
+        help="the camera calibration (`boresim calibrate camera` RESULT.json or its YAML)",
     )
-    p.add_argument("-o", "--out", default=None, help="output folder (default DATASET/measure)")
+    p.add_argument(
+        "--laser",
+        default=None,
+        help="the laser calibration (`boresim calibrate laser` LASER.json): its light plane "
+        "triangulates and its depth relation gives the relative-method depths; without it "
+        "the rig's nominal plane is used and only triangulation",
+    )
+    p.add_argument("-o", "--out", required=True, help="output folder")
     p.add_argument("--method", default="steger", help="stripe centre method")
 
 
-def run(args: argparse.Namespace) -> int:
+def _laser(path: str | None) -> tuple[Any, Any]:
+    """(depth relation calibration or None, calibrated plane or None) of a LASER.json."""
     import json
+    from pathlib import Path
+
+    from boresim.calib import groove as G
+    from boresim.calib.lightplane import Plane
+    from boresim.cli import UsageError
+
+    if path is None:
+        return None, None
+    p = Path(path)
+    try:
+        d = json.loads(p.read_text())
+    except (OSError, json.JSONDecodeError, UnicodeDecodeError) as err:
+        raise UsageError(f"{p}: not a readable laser calibration ({err})") from None
+    if not isinstance(d, dict) or d.get("kind") != "laser_calibration":
+        raise UsageError(f"{p}: not a `boresim calibrate laser` result (kind laser_calibration)")
+    lp, rel = d.get("light_plane") or {}, d.get("depth_relation") or {}
+    try:
+        plane = Plane.from_list(lp["plane_cam"]) if lp.get("ok") else None
+        cal = G.LaserCalibration.from_dict(rel) if rel.get("ok") else None
+    except (KeyError, TypeError, ValueError) as err:
+        raise UsageError(f"{p}: laser calibration unreadable ({err})") from None
+    return cal, plane
+
+
+def run(args: argparse.Namespace) -> int:
     import sys
     from pathlib import Path
 
-    import numpy as np
-
     from boresim.calib import groove as G
-    from boresim.calib.result import write_json_atomic
-    from boresim.cli import UsageError
+    from boresim.calib.result import CameraFileError, read_camera, write_json_atomic
+    from boresim.cli import StageFailure, UsageError
     from boresim.dataset import DatasetError, open_dataset
 
     try:
         ds = open_dataset(args.dataset)
-    except DatasetError as err:
+        camera = read_camera(args.camera)
+    except (DatasetError, CameraFileError) as err:
         raise UsageError(str(err)) from None
-    out = Path(args.out) if args.out else Path(args.dataset) / "measure"
-    out.mkdir(parents=True, exist_ok=True)
+    size = tuple(ds.rig_camera.get("image_size") or ())
+    if size and size != tuple(camera.image_size):
+        raise UsageError(
+            f"{args.camera}: the camera is {camera.image_size[0]}x{camera.image_size[1]}, "
+            f"{args.dataset} was taken at {size[0]}x{size[1]}"
+        )
+    cal, plane = _laser(args.laser)
+    out = Path(args.out)
     info = G.part_info(ds)
+    head = {
+        "kind": "measurement",
+        "command": " ".join(["boresim", *sys.argv[1:]]),
+        "input": Path(args.dataset).name,
+        "camera": Path(args.camera).name,
+        "laser": Path(args.laser).name if args.laser else None,
+        "plane": "calibrated" if plane is not None else "nominal (rig.json)",
+        "part": info["kind"],
+    }
     if info["kind"] == "rifled_bore":
-        return _run_rifled(args, ds, out)
-    cal_path = Path(args.calibration or Path(args.dataset) / "laser" / "laser_calibration.json")
-    cal = None
-    if cal_path.exists():
-        cal = G.LaserCalibration.from_dict(json.loads(cal_path.read_text()))
-    m = G.measure_cylinder(ds, cal, args.method)
+        return _run_rifled(args, ds, out, camera, plane, head)
+    m = G.measure_cylinder(ds, camera, cal, plane, args.method)
     if not isinstance(m, G.CylinderMeasurement):
-        raise UsageError(f"{args.dataset}: {m.reason}")
+        raise StageFailure(f"{args.dataset}: {m.reason}")
     frames, scores, pts, calibrated = m.frames, m.scores, m.points_bore_mm, m.calibration_frames
+    if not scores:
+        raise StageFailure(f"{args.dataset}: no plateau measured in any stripe frame")
+    out.mkdir(parents=True, exist_ok=True)
     G.write_ply(out / "surface.ply", pts)
-    write_json_atomic(
-        out / "measure.json",
-        {
-            "command": " ".join(sys.argv),
-            "calibration": str(cal_path) if cal is not None else None,
-            "plateaus": [
-                {**s.to_dict(), "calibration_frame": s.frame in calibrated} for s in scores
-            ],
-            "part": info["kind"],
-            "n_points": len(pts),
-        },
-    )
+    payload = {
+        **head,
+        "plateaus": [{**s.to_dict(), "calibration_frame": s.frame in calibrated} for s in scores],
+        "n_points": len(pts),
+    }
+    write_json_atomic(out / "measure.json", payload)
 
     from rich.table import Table
 
     from boresim.commands import console
 
     con = console()
-    t = Table(title="plateau depths: relative method vs triangulation, vs features.json")
+    t = Table(title="plateau depths: relative method vs triangulation, vs the drawing")
     for c in (
         "frame",
         "feature",
         "z mm",
         "cols",
-        "truth",
+        "nominal",
         "relative",
         "triangulated",
-        "err rel µm",
-        "err tri µm",
+        "dev rel µm",
+        "dev tri µm",
         "σ_h µm",
-        "tol µm",
-        "ok",
     ):
         t.add_column(c)
     for s in scores:
         er, et = 1e3 * s.err_relative_mm, 1e3 * s.err_triangulated_mm
-        ok_r = not np.isfinite(er) or abs(er) <= 1e3 * s.tol_mm
-        ok_t = abs(et) <= 1e3 * s.tol_mm
-        mark = ("" if ok_r else "R✗") + ("" if ok_t else "T✗") or "✓"
-        if s.frame in calibrated:
-            mark += " (cal)"
         t.add_row(
-            s.frame,
+            s.frame + (" (cal)" if s.frame in calibrated else ""),
             s.feature,
             f"{s.plateau.z_mm:.2f}",
             str(s.plateau.n),
@@ -107,29 +140,26 @@ def run(args: argparse.Namespace) -> int:
             f"{er:+.1f}",
             f"{et:+.1f}",
             f"{1e3 * s.sigma_h_mm:.2f}",
-            f"{1e3 * s.tol_mm:.1f}",
-            mark,
         )
     con.print(t)
-    grooves = [s for s in scores if s.feature.startswith("s") and "groove" in s.feature]
-    if grooves:
-        t2 = Table(title="groove arrays (sections 3, 4): per groove, not used in calibration")
-        for c in ("groove", "truth mm", "err rel µm", "err tri µm", "tol µm", "within"):
-            t2.add_column(c)
-        for s in grooves:
-            er, et = 1e3 * s.err_relative_mm, 1e3 * s.err_triangulated_mm
-            within = f"{abs(er) <= 1e3 * s.tol_mm}/{abs(et) <= 1e3 * s.tol_mm}"
-            t2.add_row(
-                s.feature,
-                f"{s.truth_mm:.3f}",
-                f"{er:+.1f}",
-                f"{et:+.1f}",
-                f"{1e3 * s.tol_mm:.1f}",
-                within,
-            )
-        con.print(t2)
+    _plot(out, frames, scores)
+    written = [str(out / "surface.ply"), "measure.json", "measure.png"]
+    from boresim.evaluate.truth import has_truth
 
+    if has_truth(args.dataset):
+        from boresim.commands.score import print_score
+        from boresim.evaluate.score import score_result_file
+
+        scored = score_result_file(out / "measure.json", args.dataset)
+        print_score(scored.section)
+        written.append(scored.path.name)
+    con.print(f"wrote {', '.join(written)} ({len(pts)} points)")
+    return 0
+
+
+def _plot(out: Any, frames: list[Any], scores: list[Any]) -> None:
     import matplotlib
+    import numpy as np
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -144,9 +174,11 @@ def run(args: argparse.Namespace) -> int:
         e = np.array([getattr(s, key) for s in scores], float)
         ax[0].plot(tr + dx, 1e3 * e, "o", ms=3, label=lab)
     order = np.argsort(tr)
-    ax[0].plot(tr[order], 1e3 * tl[order], "k:", lw=0.8, label="± tolerance")
+    ax[0].plot(tr[order], 1e3 * tl[order], "k:", lw=0.8, label="± noise tolerance")
     ax[0].plot(tr[order], -1e3 * tl[order], "k:", lw=0.8)
-    ax[0].set(xlabel="true depth (mm)", ylabel="error (µm)", title="depth errors vs features.json")
+    ax[0].set(
+        xlabel="nominal depth (mm)", ylabel="deviation (µm)", title="depths vs the drawing"
+    )
     ax[0].legend(fontsize=7)
     if frames:
         f = max(
@@ -154,22 +186,19 @@ def run(args: argparse.Namespace) -> int:
             key=lambda f: int(np.isfinite(f["v"]).sum()) * (np.nanmax(f["v"]) - np.nanmin(f["v"])),
         )
         ax[1].plot(f["v"], lw=0.8, label=f"{f['frame']['id']} measured")
-        if "truth_v" in f:
-            ax[1].plot(f["truth_v"], "--", lw=0.8, label="analytic truth")
         ax[1].invert_yaxis()
         ax[1].set(xlabel="column u (px)", ylabel="stripe v (px)", title="stripe profile")
         ax[1].legend(fontsize=7)
     fig.tight_layout()
     fig.savefig(out / "measure.png", dpi=120)
     plt.close(fig)
-    con.print(f"wrote {out / 'surface.ply'} ({len(pts)} points), measure.json, measure.png")
-    return 0
 
 
-def _run_rifled(args: argparse.Namespace, ds: object, out: object) -> int:
+def _run_rifled(
+    args: argparse.Namespace, ds: Any, out: Any, camera: Any, plane: Any, head: dict[str, Any]
+) -> int:
     """Rifled bore: :func:`boresim.calib.bore.measure_rifled_bore`, tables, PLY, plots."""
     import math
-    import sys
     from pathlib import Path
 
     import numpy as np
@@ -181,120 +210,58 @@ def _run_rifled(args: argparse.Namespace, ds: object, out: object) -> int:
     from boresim.commands import console
 
     out = Path(str(out))
-    frames = G.stripe_frames_profiles(ds, args.method)
+    from boresim.cli import StageFailure, UsageError
+
+    frames = G.stripe_frames_profiles(ds, camera, plane, args.method)
     if not frames:
-        print(f"{args.dataset}: no stripe frames", file=sys.stderr)
-        return 2
-    part = (getattr(ds, "scene", None) or {}).get("part") or {}
-    m = B.measure_rifled_bore(
-        frames, part, getattr(ds, "camera", {}).get("noise_model", {}), G.part_features(ds)
-    )
+        raise UsageError(f"{args.dataset}: no stripe frames")
+    part = ds.rig_section("part")
+    m = B.measure_rifled_bore(frames, part, ds.noise_model)
     if not m:
-        print(f"rifled-bore measurement failed: {getattr(m, 'reason', '')}", file=sys.stderr)
-        return 1
+        raise StageFailure(f"rifled-bore measurement failed: {getattr(m, 'reason', '')}")
     assert isinstance(m, B.BoreMeasurement)
+    out.mkdir(parents=True, exist_ok=True)
     G.write_ply(out / "surface.ply", m.points_bore_mm)
-    write_json_atomic(
-        out / "measure.json",
-        {"command": " ".join(sys.argv), "part": "rifled_bore", **m.to_dict()},
-    )
+    write_json_atomic(out / "measure.json", {**head, **m.to_dict()})
     con = console()
-    t = Table(title="rifled bore per station: land / floor radius, depth, diameter vs CAD")
-    for c in (
-        "station z",
-        "z mm",
-        "rolls",
-        "land r",
-        "err µm",
-        "floor r",
-        "err µm",
-        "depth",
-        "truth",
-        "err µm",
-        "tol µm",
-        "D mm",
-        "wear mm",
-        "CAD wear",
-        "err µm",
-        "tol µm",
-        "ok",
-    ):
+    t = Table(title="rifled bore per station: land / floor radius, depth, diameter")
+    for c in ("station z", "z mm", "rolls", "land r", "floor r", "depth", "D mm", "growth mm"):
         t.add_column(c)
     cal = float(part.get("caliber_mm", math.nan))
     for s in m.stations:
-        ed = 1e3 * (s.depth_mm - s.truth_depth_mm)
-        eD = 2e3 * (s.land_radius_mm - s.truth_land_mm)
-        ok = abs(ed) <= 1e3 * s.depth_tol_mm and abs(eD) <= 1e3 * s.diameter_tol_mm
         t.add_row(
             f"{s.station_z_mm:.1f}",
             f"{s.z_mm:.2f}",
             str(s.n_frames),
             f"{s.land_radius_mm:.4f}",
-            f"{1e3 * (s.land_radius_mm - s.truth_land_mm):+.1f}",
             f"{s.floor_radius_mm:.4f}",
-            f"{1e3 * (s.floor_radius_mm - s.truth_floor_mm):+.1f}",
             f"{s.depth_mm:.4f}",
-            f"{s.truth_depth_mm:.4f}",
-            f"{ed:+.1f}",
-            f"{1e3 * s.depth_tol_mm:.1f}",
             f"{2 * s.land_radius_mm:.4f}",
-            f"{2 * s.land_radius_mm - cal:.4f}",
-            f"{2 * s.truth_land_mm - cal:.4f}",
-            f"{eD:+.1f}",
-            f"{1e3 * s.diameter_tol_mm:.1f}",
-            "✓" if ok else "✗",
+            f"{2 * s.land_radius_mm - cal:+.4f}",
         )
     con.print(t)
     d = m.to_dict()
-    t2 = Table(title="rifling: twist and widths (arcs on the nominal land radius)")
-    for c in ("quantity", "measured", "truth", "error", "tolerance", "n"):
-        t2.add_column(c)
-    h = d["helix"]
+    h, w = d["helix"], d["widths"]
     if "failure" not in h:
-        t2.add_row(
-            "helix angle (deg)",
-            f"{h['helix_angle_deg']:.4f}",
-            f"{h['truth_helix_angle_deg']:.4f}",
-            f"{h['helix_angle_deg'] - h['truth_helix_angle_deg']:+.4f}",
-            f"σ {math.degrees(h['sigma_rate'] * m.truth['R']):.4f}",
-            f"{h['n_used']} (+{h['n_rejected']} rejected)",
+        con.print(
+            f"rifling: helix angle {h['helix_angle_deg']:.4f}° "
+            f"({h['n_used']} grooves, {h['n_rejected']} rejected); groove width "
+            f"{w['groove_median_mm']:.4f} mm, land width {w['land_median_mm']:.4f} mm (medians)"
         )
-    w = d["widths"]
-    for key, lab in (("groove", "groove width (mm)"), ("land", "land width (mm)")):
-        meas, tru = w[f"{key}_median_mm"], w[f"truth_{key}_mm"]
-        t2.add_row(
-            lab + " median",
-            f"{meas:.4f}",
-            f"{tru:.4f}" if tru is not None else "—",
-            f"{1e3 * (meas - tru):+.1f} µm" if tru is not None else "—",
-            f"{1e3 * w['tol_mm']:.1f} µm",
-            str(len(w[f"{key}_mm"])),
-        )
-    con.print(t2)
-    t3 = Table(title="defects (features.json) vs candidates")
-    for c in ("id", "kind", "z", "θ°", "depth", "covered pts", "found", "dz", "darc", "depth meas"):
+    else:
+        con.print(f"rifling: no twist model ({h['failure']})")
+    t3 = Table(title="defect candidates")
+    for c in ("z mm", "θ°", "depth mm", "points", "frames"):
         t3.add_column(c)
-    for r in m.defects:
+    for cand in m.candidates:
         t3.add_row(
-            r["id"],
-            r["kind"],
-            f"{r['z_mm']:.2f}",
-            f"{r['azimuth_deg']:.1f}",
-            f"{r['depth_mm']:.3f}",
-            str(r["covered_points"]),
-            "yes" if r["found"] else ("missed" if r["covered_points"] else "not covered"),
-            f"{r['dz_mm']:+.3f}" if r["found"] else "",
-            f"{r['darc_mm']:+.3f}" if r["found"] else "",
-            f"{r['measured_depth_mm']:.3f}" if r["found"] else "",
+            f"{cand.z_mm:.2f}",
+            f"{math.degrees(cand.theta_rad):.1f}",
+            f"{cand.depth_mm:.3f}",
+            str(cand.n_points),
+            ", ".join(cand.frames),
         )
     con.print(t3)
-    fa = [c for c in m.candidates if c.match is None]
-    con.print(f"false alarms: {len(fa)}")
-    for cand in fa:
-        con.print(
-            f"  z {cand.z_mm:.2f} θ {math.degrees(cand.theta_rad):.1f}° "
-            f"depth {cand.depth_mm:.3f} ({cand.n_points} pts, {', '.join(cand.frames)})"
-        )
 
     import matplotlib
 
@@ -310,15 +277,8 @@ def _run_rifled(args: argparse.Namespace, ds: object, out: object) -> int:
         yerr=[s.diameter_tol_mm for s in st],
         fmt="o",
         ms=3,
-        label="measured (± tol)",
+        label="measured (± noise tolerance)",
     )
-    feats = G.part_features(ds) or {}
-    wear = feats.get("wear")
-    if wear:
-        zc = np.linspace(0, float(feats.get("length_mm", zz.max())), 400)
-        ax[0].plot(
-            zc, 2 * np.interp(zc, wear["z_mm"], wear["radius_mm"]) - cal, "k-", lw=0.8, label="CAD"
-        )
     ax[0].set(xlabel="z (mm)", ylabel="diameter growth (mm)", title="wear profile")
     ax[0].legend(fontsize=7)
     pr = max(m.profiles, key=lambda p: len(p.r_mm) * p.two_level)
@@ -343,28 +303,20 @@ def _run_rifled(args: argparse.Namespace, ds: object, out: object) -> int:
     P = m.points_bore_mm
     ax[2].scatter(np.degrees(np.arctan2(P[:, 1], P[:, 0])), P[:, 2], s=0.3, c="0.6")
     for cand in m.candidates:
-        mk = "rx" if cand.match is None else "g+"
-        ax[2].plot(math.degrees(cand.theta_rad), cand.z_mm, mk, ms=8)
-    for r in m.defects:
-        ax[2].plot(
-            r["azimuth_deg"] if r["azimuth_deg"] <= 180 else r["azimuth_deg"] - 360,
-            r["z_mm"],
-            "ko",
-            mfc="none",
-            ms=10,
-        )
-        ax[2].annotate(
-            r["id"],
-            (r["azimuth_deg"] if r["azimuth_deg"] <= 180 else r["azimuth_deg"] - 360, r["z_mm"]),
-            fontsize=7,
-        )
-    ax[2].set(
-        xlabel="θ (deg)",
-        ylabel="z (mm)",
-        title="coverage; defects (o truth, + found, x false alarm)",
-    )
+        ax[2].plot(math.degrees(cand.theta_rad), cand.z_mm, "rx", ms=8)
+    ax[2].set(xlabel="θ (deg)", ylabel="z (mm)", title="coverage; defect candidates (x)")
     fig.tight_layout()
     fig.savefig(out / "measure.png", dpi=120)
     plt.close(fig)
-    con.print(f"wrote {out / 'surface.ply'} ({len(P)} points), measure.json, measure.png")
+    written = [str(out / "surface.ply"), "measure.json", "measure.png"]
+    from boresim.evaluate.truth import has_truth
+
+    if has_truth(args.dataset):
+        from boresim.commands.score import print_score
+        from boresim.evaluate.score import score_result_file
+
+        scored = score_result_file(out / "measure.json", args.dataset)
+        print_score(scored.section)
+        written.append(scored.path.name)
+    con.print(f"wrote {', '.join(written)} ({len(P)} points)")
     return 0

@@ -3,8 +3,8 @@
 Decodes one board pose's fringe frames, triangulates every valid pixel (camera ray with the
 projector ray: midpoint; or with the projector's column plane) and writes a binary PLY
 (camera frame, mm). The devices come from ``--calibration RESULT.json`` (``boresim calibrate
-projector``) or, for a synthetic dataset, from its truth. With truth present, the RMS
-deviation from the true surface points is printed. Nothing heavy is imported at module level.
+projector``). With truth present, the RMS deviation from the true surface points is printed
+(the point cloud is the same without it). Nothing heavy is imported at module level.
 """
 
 from __future__ import annotations
@@ -16,9 +16,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("dataset", help="dataset folder with fringe frames")
     p.add_argument("-o", "--output", required=True, help="cloud.ply (binary, camera frame, mm)")
     p.add_argument(
-        "--calibration",
-        help="RESULT.json of 'boresim calibrate projector' "
-        "(default: the dataset's true camera and projector)",
+        "--calibration", required=True, help="RESULT.json of 'boresim calibrate projector'"
     )
     p.add_argument(
         "--pose",
@@ -49,32 +47,25 @@ def run(args: argparse.Namespace) -> int:
     from boresim.dataset import DatasetError, open_dataset
 
     try:
-        ds = open_dataset(args.dataset)
+        open_dataset(args.dataset)  # a clear error for a folder that is not a dataset
     except DatasetError as err:
         raise UsageError(str(err)) from None
-    if args.calibration:
-        try:
-            sel = json.loads(Path(args.calibration).read_text())["selected"]
-            cam = CameraModel(
-                tuple(sel["camera"]["image_size"]),
-                np.asarray(sel["camera"]["K"]),
-                np.asarray(sel["camera"]["dist"]),
-            )
-            prj = CameraModel(
-                tuple(sel["projector"]["image_size"]),
-                np.asarray(sel["projector"]["K"]),
-                np.asarray(sel["projector"]["dist"]),
-            )
-            T_cp = np.asarray(sel["T_cam_proj"], dtype=np.float64)
-        except (OSError, KeyError, TypeError, ValueError) as err:
-            raise UsageError(f"{args.calibration}: not a projector calibration ({err})") from None
-        source = f"calibration {args.calibration}"
-    else:
-        p_true, T_true = pj.true_projector(args.dataset)
-        if p_true is None or T_true is None:
-            raise UsageError("the dataset has no projector truth: give --calibration")
-        cam, prj, T_cp = ds.camera_model(), p_true, T_true
-        source = "the dataset's true camera and projector"
+    try:
+        sel = json.loads(Path(args.calibration).read_text())["selected"]
+        cam = CameraModel(
+            tuple(sel["camera"]["image_size"]),
+            np.asarray(sel["camera"]["K"]),
+            np.asarray(sel["camera"]["dist"]),
+        )
+        prj = CameraModel(
+            tuple(sel["projector"]["image_size"]),
+            np.asarray(sel["projector"]["K"]),
+            np.asarray(sel["projector"]["dist"]),
+        )
+        T_cp = np.asarray(sel["T_cam_proj"], dtype=np.float64)
+    except (OSError, KeyError, TypeError, ValueError) as err:
+        raise UsageError(f"{args.calibration}: not a projector calibration ({err})") from None
+    source = f"calibration {args.calibration}"
     corrs, poses = pj.decode_dataset(args.dataset, phase=args.phase)
     if not corrs:
         raise UsageError(f"{args.dataset}: no fringe frames")
@@ -87,18 +78,15 @@ def run(args: argparse.Namespace) -> int:
     pc = pj.reconstruct(c, cam, prj, T_cp, args.mode, method=args.method)
     pj.write_ply(args.output, pc.points, pc.values)
     print(f"{args.output}: {len(pc)} points of pose {i} ({args.mode}, devices from {source})")
-    t = poses[i].truth
-    if "position_cam_mm" in t:
-        P = np.asarray(t["position_cam_mm"])[
-            pc.pixels[:, 1].astype(int), pc.pixels[:, 0].astype(int)
-        ]
-        ok = np.all(np.isfinite(P), axis=1)
-        d = np.linalg.norm(pc.points[ok] - P[ok], axis=1)
-        T_ct = poses[i].T_cam_target
-        msg = f"vs truth: point error RMS {1000 * np.sqrt(np.mean(d * d)):.1f} µm"
-        if T_ct is not None:
-            plane = fr.Plane.from_pose(T_ct)
-            dz = plane.distance(pc.points)
-            msg += f", distance to the true plane RMS {1000 * np.sqrt(np.mean(dz * dz)):.1f} µm"
-        print(msg)
+    from boresim.evaluate.truth import has_truth
+
+    if has_truth(args.dataset):
+        from boresim.evaluate.projector import score_cloud
+        from boresim.evaluate.truth import open_truth
+
+        sc = score_cloud(pc, open_truth(args.dataset), poses[i].frame_ids)
+        print(
+            f"vs truth: point error RMS {sc['point_rms_um']:.1f} µm, distance to the true "
+            f"plane RMS {sc['plane_rms_um']:.1f} µm"
+        )
     return 0

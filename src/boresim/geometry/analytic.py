@@ -84,7 +84,7 @@ def section_features(cyl: CalibrationCylinder, index: int) -> list[dict[str, Any
     out: list[dict[str, Any]] = []
     th0 = math.radians(s.azimuth_deg)
     if isinstance(s, SteppedGroove):
-        w, dd = s.step_width_mm, s.step_depth_mm
+        w = s.step_width_mm
         for k in range(1, s.n_steps + 1):
             if s.orientation == "axial":
                 z = (s.start_mm, s.start_mm + s.length_mm)
@@ -92,7 +92,8 @@ def section_features(cyl: CalibrationCylinder, index: int) -> list[dict[str, Any
             else:
                 z = (s.start_mm + (k - 1) * w, s.start_mm + k * w)
                 th = full
-            out.append(_feature(f"s{sec}.step{k}", sec, "step", s.orientation, z, th, R, k * dd, w))
+            d = s.step_depths_mm()[k - 1]
+            out.append(_feature(f"s{sec}.step{k}", sec, "step", s.orientation, z, th, R, d, w))
     else:
         assert isinstance(s, GrooveArray)
         w, p = s.width_mm, s.pitch_mm
@@ -103,7 +104,8 @@ def section_features(cyl: CalibrationCylinder, index: int) -> list[dict[str, Any
             else:
                 z = (s.start_mm, s.start_mm + s.length_mm)
                 th = (th0 + (j - 1) * p / R, th0 + ((j - 1) * p + w) / R)
-            g = _feature(f"s{sec}.groove{j}", sec, "groove", s.orientation, z, th, R, s.depth_mm, w)
+            d = s.groove_depths_mm()[j - 1]
+            g = _feature(f"s{sec}.groove{j}", sec, "groove", s.orientation, z, th, R, d, w)
             out.append(g)
             if j < s.count:
                 if s.orientation == "ring":

@@ -97,7 +97,7 @@ def section_tools(cyl: CalibrationCylinder, index: int) -> list[cq.Solid]:
     th0 = math.radians(s.azimuth_deg)
     tools: list[cq.Solid] = []
     if isinstance(s, SteppedGroove):
-        radii = [R + k * s.step_depth_mm for k in range(1, s.n_steps + 1)]
+        radii = [R + d for d in s.step_depths_mm()]
         if s.orientation == "axial":
             thetas = [th0 + k * s.step_width_mm / R for k in range(s.n_steps + 1)]
             z0, z1 = _z_span(s.start_mm, s.start_mm + s.length_mm, L)
@@ -112,8 +112,8 @@ def section_tools(cyl: CalibrationCylinder, index: int) -> list[cq.Solid]:
             tools.append(_revolve_rz(pts))
     else:
         assert isinstance(s, GrooveArray)
-        r1 = R + s.depth_mm
-        for j in range(s.count):
+        for j, depth in enumerate(s.groove_depths_mm()):
+            r1 = R + depth
             if s.orientation == "ring":
                 a = s.start_mm + j * s.pitch_mm
                 z0, z1 = _z_span(a, a + s.width_mm, L)

@@ -52,7 +52,7 @@ def mirror_frame(mirror: Mirror, role: MirrorRole) -> Array:
         raise ValueError(f"mirror role must be 'camera' or 'laser', not {role!r}")
     n = np.cross(e_w, e_h)
     R_nom = np.column_stack([e_w, e_h, n])
-    dy, dx = (math.radians(t) for t in mirror.tilt_error_deg)
+    dy, dx = (math.radians(t) for t in mirror.tilt_deg)
     R_err = rot_y(dy) @ rot_x(dx)
     return make_T(R_err @ R_nom, (0.0, 0.0, mirror.z_mm))
 
@@ -87,7 +87,7 @@ def mirror_truth(mirror: Mirror, role: MirrorRole) -> dict[str, Any]:
         "semi_axes_mm": [mirror.width_mm / 2.0, mirror.height_mm / 2.0],
         "thickness_mm": mirror.thickness_mm,
         "angle_deg": mirror.angle_deg,
-        "tilt_error_deg": list(mirror.tilt_error_deg),
+        "tilt_error_deg": list(mirror.tilt_deg),
         "reflectance": mirror.reflectance,
         "T_probe_mirror": T.tolist(),
         "body": "elliptical disc behind the reflecting face (along -normal)",

@@ -293,7 +293,8 @@ def build(scene: Scene, cache_dir: str | Path | None = None, use_cache: bool = T
     Parameters
     ----------
     scene : Scene
-        A validated scene; its ``part``, ``probe``, ``target`` and ``mesh`` are built.
+        A validated scene; its ``part``, ``probe``, ``target`` and ``mesh`` are built as
+        built (:func:`boresim.rig.as_built`: machining and assembly deviations included).
     cache_dir : path, optional
         Cache root (entries are ``cache_dir/<key>/``); default :func:`default_cache_dir`.
     use_cache : bool
@@ -312,6 +313,9 @@ def build(scene: Scene, cache_dir: str | Path | None = None, use_cache: bool = T
     RuntimeError
         If the CAD kernel produces an invalid solid.
     """
+    from boresim.rig import as_built
+
+    scene = as_built(scene)
     key = geometry_key(scene)
     if not use_cache:
         return _build_fresh(scene)

@@ -76,7 +76,7 @@ def step_target_layout(t: StepTarget) -> dict[str, Any]:
     return {
         "x": (x0, x0 + t.width_mm),
         "y": [((k - 0.5) * r, (k + 0.5) * r) for k in range(t.n_steps)],
-        "z": [-k * h for k in range(t.n_steps)],
+        "z": [-dz for dz in t.step_offsets_mm()],
         "back_z": h,
     }
 
@@ -87,7 +87,7 @@ def step_target_points(t: StepTarget) -> NDArray[np.float64]:
     pts = np.zeros((t.n_steps, t.n_points, 3))
     pts[..., 0] = j * t.point_spacing_mm
     pts[..., 1] = k * t.step_depth_mm
-    pts[..., 2] = -k * t.step_height_mm
+    pts[..., 2] = -np.asarray(t.step_offsets_mm())[:, None]
     return pts
 
 

@@ -52,13 +52,23 @@ class TargetNotVisibleError(ValueError):
 # --------------------------------------------------------------------------- truth
 
 
+def _as_printed(board: Checkerboard, pts: NDArray[np.float64]) -> NDArray[np.float64]:
+    """Points of the nominal board (target frame, ``(..., 3)``) on the board as printed:
+    x and y scaled by ``board.print_scale`` about the first inner corner."""
+    sx, sy = board.print_scale or (1.0, 1.0)
+    out = np.array(pts, dtype=np.float64)
+    out[..., 0] *= sx
+    out[..., 1] *= sy
+    return out
+
+
 def object_points_mm(board: Checkerboard) -> NDArray[np.float64]:
     """Inner corners in the target frame, ``(N, 3)`` float64, mm; x varies fastest
     (OpenCV ``findChessboardCorners`` order for ``patternSize = inner_corners``)."""
     nx, ny = board.inner_corners
     x, y = np.meshgrid(np.arange(nx, dtype=np.float64), np.arange(ny, dtype=np.float64))
     s = board.square_mm
-    return np.stack([x.ravel() * s, y.ravel() * s, np.zeros(nx * ny)], axis=-1)
+    return _as_printed(board, np.stack([x.ravel() * s, y.ravel() * s, np.zeros(nx * ny)], axis=-1))
 
 
 def board_outline_mm(board: Checkerboard) -> NDArray[np.float64]:
@@ -67,7 +77,9 @@ def board_outline_mm(board: Checkerboard) -> NDArray[np.float64]:
     s, b = board.square_mm, board.border_mm
     x0, x1 = -s - b, (nx - 1) * s + b
     y0, y1 = -s - b, (ny - 1) * s + b
-    return np.array([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]])
+    return _as_printed(
+        board, np.array([[x0, y0, 0.0], [x1, y0, 0.0], [x1, y1, 0.0], [x0, y1, 0.0]])
+    )
 
 
 def visible_mask(
@@ -109,7 +121,8 @@ def checkerboard_truth(
     -------
     dict with
         ``corners_px`` (N, 2) float64 — projected inner corners, px (NaN behind the camera);
-        ``object_points_mm`` (N, 3) float64 — the same corners in the target frame;
+        ``object_points_mm`` (N, 3) float64 — the same corners in the target frame, as
+        printed (``board.print_scale``);
         ``visible`` (N,) bool — corner in view (see :func:`visible_mask`);
         ``T_cam_target`` (4, 4) float64;
         ``inner_corners`` (2,) int64 — (nx−1, ny−1).
@@ -161,7 +174,8 @@ def board_meshes(board: Checkerboard) -> dict[str, tuple[NDArray[np.float64], ND
             (x0 - b, y0, x0, y1),
             (x1, y0, x1 + b, y1),
         ]
-    return {"target_light": _quads(light), "target_dark": _quads(dark)}
+    meshes = {"target_light": _quads(light), "target_dark": _quads(dark)}
+    return {k: (_as_printed(board, V), F) for k, (V, F) in meshes.items()}
 
 
 def mitsuba_mesh(
@@ -212,10 +226,11 @@ def edge_segments_mm(board: Checkerboard) -> NDArray[np.float64]:
     x0, x1, y0, y1 = -s, (nx - 1) * s, -s, (ny - 1) * s
     segs = [[[x0 + i * s, y0, 0.0], [x0 + i * s, y1, 0.0]] for i in range(nx + 1)]
     segs += [[[x0, y0 + j * s, 0.0], [x1, y0 + j * s, 0.0]] for j in range(ny + 1)]
+    out = _as_printed(board, np.asarray(segs, dtype=np.float64))
     if b > 0:
         o = board_outline_mm(board)
-        segs += [[o[k], o[(k + 1) % 4]] for k in range(4)]
-    return np.asarray(segs, dtype=np.float64)
+        out = np.concatenate([out, np.asarray([[o[k], o[(k + 1) % 4]] for k in range(4)])])
+    return out
 
 
 def edge_pixel_mask(
@@ -340,7 +355,7 @@ class CheckerboardSource:
         T = scene.trajectory.target_poses[spec.params["pose_index"]].matrix()
         if self.geometry is not None and "target_light" in getattr(self.geometry, "meshes", {}):
             meshes = {
-                k: (np.asarray(m.vertices, np.float64), np.asarray(m.faces, np.int64))
+                k: (_as_printed(board, np.asarray(m.vertices)), np.asarray(m.faces, np.int64))
                 for k, m in self.geometry.meshes.items()
                 if k in ("target_light", "target_dark")
             }

@@ -121,9 +121,43 @@ def dataset_header(scene: Scene, variant: str) -> dict[str, Any]:
             "git_sha": git_sha() or None,
             **versions(variant),
         },
-        "scene": scene_to_dict(scene),
-        "seed": scene.seed,
+        "name": scene.name,
+        "description": scene.description,
     }
+
+
+#: frames.json keys: what a rig records with an image (the rest of a source's metadata,
+#: true poses, planes and render settings, goes to truth/truth.json).
+OBSERVED_KEYS = (
+    "kind",
+    "exposure_s",
+    "pattern",
+    "pose",
+    "pose_index",
+    "set_index",
+    "station",
+    "stage",
+    "level_index",
+    "repeat",
+)
+
+
+def split_meta(
+    scene: Scene, spec: FrameSpec, meta: dict[str, Any]
+) -> tuple[dict[str, Any], dict[str, Any]]:
+    """(frames.json entry, truth metadata) of one frame. A stripe frame's entry gets the
+    commanded stage position of its station (``stage``: z_mm, roll_deg); the pose the
+    probe really had stays in the truth."""
+    from boresim.rig import commanded_station
+
+    observed = {k: meta[k] for k in OBSERVED_KEYS if k in meta}
+    for k in ("pose_index", "set_index"):
+        if k in spec.params and k not in observed:
+            observed[k] = spec.params[k]
+    if "station" in meta:
+        observed["stage"] = commanded_station(scene, int(meta["station"]))
+    truth = {k: v for k, v in meta.items() if k not in observed}
+    return observed, truth
 
 
 def render_dataset(
@@ -146,6 +180,9 @@ def render_dataset(
     variant : Mitsuba variant (default: :func:`boresim.render.variant.choose_variant`).
     """
     from boresim.render.variant import choose_variant
+    from boresim.rig import as_built, nominal_rig
+
+    scene = as_built(scene)
 
     srcs = list(sources) if sources is not None else default_sources(scene, geometry)
     if not srcs:
@@ -162,7 +199,11 @@ def render_dataset(
     writer = DatasetWriter.create(
         out_dir,
         dataset_header(scene, variant),
-        camera_json(scene.camera.model(), sensor.model_dump(mode="json")),
+        nominal_rig(scene),
+        {
+            "scene": scene_to_dict(scene),
+            "camera": camera_json(scene.camera.model(), sensor.model_dump(mode="json")),
+        },
     )
     report = RenderReport(variant=variant)
     total = len(specs)
@@ -182,8 +223,9 @@ def render_dataset(
             "render_seed": int(spec.params["render_seed"]),
             "variant": variant,
         }
+        observed, true_meta = split_meta(scene, spec, meta)
         with profile.stage("write"):
-            writer.write_frame(spec.id, image, frame.truth, meta)
+            writer.write_frame(spec.id, image, frame.truth, observed, true_meta)
 
     # Noise and writing of frame n overlap the render of frame n + 1 in one writer thread.
     # Frames are written in order and at most one is in flight; a frame is reported (and

@@ -73,7 +73,7 @@ def _mirror_frame_fallback(mirror: Mirror, role: MirrorRole) -> Array:
     s = 1.0 if role == "camera" else -1.0
     e_h = np.array([s * math.sin(a), 0.0, math.cos(a)])
     n = np.cross(e_w, e_h)
-    dy, dx = (math.radians(t) for t in mirror.tilt_error_deg)
+    dy, dx = (math.radians(t) for t in mirror.tilt_deg)
     return make_T(rot_y(dy) @ rot_x(dx) @ np.column_stack([e_w, e_h, n]), (0, 0, mirror.z_mm))
 
 
@@ -207,8 +207,9 @@ def T_bore_probe(pose: ProbePose) -> Array:
 
     Translate to ``z_mm`` on the axis, roll ``roll_deg`` about it, then the decentring
     ``offset_mm`` (x, y in the rolled frame) and the tilt ``tilt_deg`` (about the rolled x
-    then y axes): ``T = Trans(offset_x, offset_y, z) · Rz(roll) · Ry(tilt_y) · Rx(tilt_x)``.
+    then y axes); z and roll include the pose's ``stage_error``: ``T = Trans(offset_x, offset_y, z) · Rz(roll) · Ry(tilt_y) · Rx(tilt_x)``.
     """
+    pose = pose.actual()  # the commanded position plus its as-built stage error
     tx, ty = (math.radians(a) for a in pose.tilt_deg)
     R = rot_z(math.radians(pose.roll_deg)) @ rot_y(ty) @ rot_x(tx)
     return make_T(R, (pose.offset_mm[0], pose.offset_mm[1], pose.z_mm))

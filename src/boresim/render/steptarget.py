@@ -76,7 +76,6 @@ def target_meshes(t: StepTarget) -> dict[str, tuple[Array, NDArray[np.int64]]]:
 
     lay = step_target_layout(t)
     x0, x1 = lay["x"]
-    h = t.step_height_mm
     light = []
     for k in range(t.n_steps):
         y0, y1 = lay["y"][k]
@@ -86,7 +85,11 @@ def target_meshes(t: StepTarget) -> dict[str, tuple[Array, NDArray[np.int64]]]:
         )
         if k + 1 < t.n_steps:  # riser up to the next (nearer) tread
             light.append(
-                _quad(np.array([x0, y1, z]), np.array([x1 - x0, 0, 0]), np.array([0, 0, -h]))
+                _quad(
+                    np.array([x0, y1, z]),
+                    np.array([x1 - x0, 0, 0]),
+                    np.array([0, 0, lay["z"][k + 1] - z]),
+                )
             )
     dark = []
     ang = 2 * np.pi * np.arange(DOT_SIDES) / DOT_SIDES
@@ -110,6 +113,48 @@ def sheet_plane_cam(scene: Scene) -> tuple[P.Plane, float]:
     D = P.working_distance_mm(scene.probe, R)
     pl = P.sheet_planes_probe(scene.probe, scene.laser, D)[0]
     return pl.transformed(P.invert_any(P.T_probe_cam_virtual(scene.probe))), D
+
+
+def posed_target(scene: Scene, index: int) -> Array:
+    """``T_cam_target`` of target pose ``index``. A pose with ``align_row_to_sheet = k`` is
+    given relative to the sheet as designed: the operator holds the target to the sheet as
+    built the way the pose holds it to the nominal sheet (seed 1's Table-2 check view, the
+    stripe along row k). The pose is turned about row k's midpoint by the rotation taking
+    the nominal sheet normal to the as-built one, then moved along it by the change of the
+    plane's offset there."""
+    pose = scene.trajectory.target_poses[index]
+    T = pose.matrix()
+    k = pose.align_row_to_sheet
+    if k is None:
+        return T
+    from boresim.geometry.targets import step_target_points
+    from boresim.transforms import make_T
+
+    t = scene.target
+    assert isinstance(t, StepTarget) and scene.probe is not None
+    if k >= t.n_steps:
+        raise ValueError(f"trajectory.target_poses.{index}.align_row_to_sheet: no row {k}")
+    designed = scene.probe.model_copy(
+        update={
+            name: getattr(scene.probe, name).model_copy(update={"tilt_error_deg": None})
+            for name in ("camera_mirror", "laser_mirror")
+        }
+    )
+    p_nom, _ = sheet_plane_cam(scene.model_copy(update={"probe": designed}))
+    p_act, _ = sheet_plane_cam(scene)
+    n0, n1 = np.asarray(p_nom.n, float), np.asarray(p_act.n, float)
+    p0 = apply(T, step_target_points(t)[k]).mean(axis=0)
+    axis = np.cross(n0, n1)
+    s = float(np.linalg.norm(axis))
+    R = np.eye(3)
+    if s > 1e-15:
+        a = axis / s
+        ang = math.atan2(s, float(n0 @ n1))
+        K = np.array([[0, -a[2], a[1]], [a[2], 0, -a[0]], [-a[1], a[0], 0]])
+        R = np.eye(3) + math.sin(ang) * K + (1 - math.cos(ang)) * K @ K
+    off = float(n0 @ p0) - float(p_nom.d)  # the pose's distance from the nominal sheet
+    shift = (float(p_act.d) + off - float(n1 @ p0)) * n1
+    return make_T(R, p0 - R @ p0 + shift) @ T
 
 
 def step_target_truth_frame(scene: Scene, T_cam_target: Array) -> dict[str, NDArray[Any]]:
@@ -193,7 +238,7 @@ class StepTargetSource:
         t = scene.target
         assert isinstance(t, StepTarget) and scene.probe is not None and scene.laser is not None
         probe, laser = scene.probe, scene.laser
-        T_cam_target = scene.trajectory.target_poses[int(spec.params["pose"])].matrix()
+        T_cam_target = posed_target(scene, int(spec.params["pose"]))
         truth = step_target_truth_frame(scene, T_cam_target)
         plane, D = sheet_plane_cam(scene)
         T_probe_cam = P.T_probe_cam_virtual(probe)

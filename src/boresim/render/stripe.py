@@ -715,7 +715,7 @@ class StripeSource:
         part, probe, _ = self._check(scene)
         out = []
         for i, st in enumerate(scene.trajectory.probe_stations()):
-            _check_probe_in_bore(part, probe, P.T_bore_probe(st))
+            _check_probe_in_bore(part, probe, P.T_bore_probe(st.actual()))
             out.append(FrameSpec(id=f"{KIND}-{i:04d}", kind=KIND, params={"station": i}))
         if not out:
             raise RenderError("stripe frames need probe stations (trajectory.probe_poses/scan)")
@@ -744,7 +744,7 @@ class StripeSource:
         from boresim.render.variant import set_variant
 
         part, probe, laser = self._check(scene)
-        station = scene.trajectory.probe_stations()[int(spec.params["station"])]
+        station = scene.trajectory.probe_stations()[int(spec.params["station"])].actual()
         Tb = P.T_bore_probe(station)
         _check_probe_in_bore(part, probe, Tb)
         optics = station_optics(probe, laser, part, Tb)
