@@ -1,4 +1,5 @@
-"""The on-disk dataset layout (DESIGN.md §6): atomic writes, resume, reader."""
+"""The on-disk dataset layout (docs/dataset.md): atomic writes, resume, the reader, the wall
+between what the rig records and truth/."""
 
 from __future__ import annotations
 
@@ -10,15 +11,18 @@ import pytest
 
 from boresim.camera import CameraModel
 from boresim.dataset import DatasetError, DatasetWriter, camera_json, open_dataset
+from boresim.evaluate.truth import TruthError, has_truth, open_truth
 
 CAM = CameraModel.from_params((64, 48), 100.0, 101.0, 31.5, 23.5, dist=(0.1, 0, 0, 0, 0))
+NOMINAL = CameraModel.from_params((64, 48), 98.0, 98.0, 31.5, 23.5)
 
 
-def _writer(root: Path, scene_name: str = "s") -> DatasetWriter:
+def _writer(root: Path, scene_name: str = "s", header: dict | None = None) -> DatasetWriter:
     return DatasetWriter.create(
         root,
-        {"scene": {"name": scene_name}, "seed": 1},
-        camera_json(CAM, {"bit_depth": 12, "pixel_pitch_um": 4.65}),
+        header or {"name": scene_name},
+        {"camera": camera_json(NOMINAL, {"bit_depth": 12, "pixel_pitch_um": 4.65})},
+        {"scene": {"name": scene_name}, "camera": camera_json(CAM, {"bit_depth": 12})},
     )
 
 
@@ -29,20 +33,37 @@ def test_round_trip(tmp_path: Path) -> None:
         "a",
         img,
         {"corners_px": np.ones((5, 2))},
-        {"kind": "checkerboard", "T_cam_target": np.eye(4)},
+        {"kind": "checkerboard", "pose_index": 0},
+        {"T_cam_target": np.eye(4)},
     )
     ds = open_dataset(tmp_path)
     assert [f["id"] for f in ds.frames] == ["a"]
     f = ds.frame("a")
     assert f["kind"] == "checkerboard" and f["file"] == "images/000000.png"
+    assert "T_cam_target" not in f and "truth" not in f  # the true pose stays in truth/
     np.testing.assert_array_equal(ds.image(f), img)
     assert ds.image(f).dtype == np.uint16
-    np.testing.assert_array_equal(ds.truth(f)["corners_px"], np.ones((5, 2)))
-    m = ds.camera_model()
-    np.testing.assert_array_equal(m.K, CAM.K)
-    np.testing.assert_array_equal(m.dist, CAM.dist)
+    np.testing.assert_array_equal(ds.nominal_camera().K, NOMINAL.K)
     assert ds.header["conventions"]["pixel_origin"].startswith("centre")
-    assert ds.camera["bit_depth"] == 12
+    assert ds.rig_camera["bit_depth"] == 12
+    truth = open_truth(tmp_path)
+    np.testing.assert_array_equal(truth.arrays("a")["corners_px"], np.ones((5, 2)))
+    np.testing.assert_array_equal(truth.frame("a")["T_cam_target"], np.eye(4))
+    np.testing.assert_array_equal(truth.camera_model().K, CAM.K)
+    np.testing.assert_array_equal(truth.camera_model().dist, CAM.dist)
+
+
+def test_a_dataset_without_truth_opens_and_says_so(tmp_path: Path) -> None:
+    import shutil
+
+    w = _writer(tmp_path)
+    w.write_frame("a", np.zeros((48, 64), np.uint16), {}, {"kind": "x"})
+    shutil.rmtree(tmp_path / "truth")
+    ds = open_dataset(tmp_path)
+    assert [f["id"] for f in ds.frames] == ["a"] and ds.image(ds.frame("a")).shape == (48, 64)
+    assert not has_truth(tmp_path)
+    with pytest.raises(TruthError, match="no truth"):
+        open_truth(tmp_path)
 
 
 def test_resume_keeps_frames_and_rejects_another_scene(tmp_path: Path) -> None:
@@ -53,8 +74,16 @@ def test_resume_keeps_frames_and_rejects_another_scene(tmp_path: Path) -> None:
     assert w2.has_frame("a") and not w2.has_frame("b")
     w2.write_frame("b", img, {}, {"kind": "x"})
     assert [f["id"] for f in open_dataset(tmp_path).frames] == ["a", "b"]
+    assert set(open_truth(tmp_path).frames) == {"a", "b"}
     with pytest.raises(DatasetError, match="another scene"):
         _writer(tmp_path, "other")
+
+
+def test_a_frame_without_its_truth_is_not_complete(tmp_path: Path) -> None:
+    w = _writer(tmp_path)
+    w.write_frame("a", np.zeros((48, 64), np.uint16), {}, {"kind": "x"})
+    (tmp_path / "truth" / "000000.npz").unlink()
+    assert not _writer(tmp_path).has_frame("a")
 
 
 def test_failed_write_leaves_no_partial_files(tmp_path: Path) -> None:
@@ -71,10 +100,38 @@ def test_not_a_dataset(tmp_path: Path) -> None:
         open_dataset(tmp_path)
 
 
+def test_a_schema_1_dataset_is_refused_with_a_reason(tmp_path: Path) -> None:
+    for name, obj in (
+        ("dataset.json", {"schema_version": 1}),
+        ("camera.json", camera_json(CAM)),
+        ("frames.json", {"frames": []}),
+    ):
+        (tmp_path / name).write_text(json.dumps(obj))
+    with pytest.raises(DatasetError, match="schema-1 dataset.*render it again"):
+        open_dataset(tmp_path)
+
+
+def test_bad_frames_json_is_a_dataset_error(tmp_path: Path) -> None:
+    _writer(tmp_path)
+    for bad in ({"frames": [1, 2, 3]}, {"frames": [{"id": "a", "file": "x"}] * 2}, "[[["):
+        text = bad if isinstance(bad, str) else json.dumps(bad)
+        (tmp_path / "frames.json").write_text(text)
+        with pytest.raises(DatasetError, match="frames.json"):
+            open_dataset(tmp_path)
+
+
+def test_an_image_of_another_size_is_refused(tmp_path: Path) -> None:
+    w = _writer(tmp_path)
+    w.write_frame("a", np.zeros((24, 32), np.uint16), {}, {"kind": "x"})
+    ds = open_dataset(tmp_path)
+    with pytest.raises(DatasetError, match="32x24, the rig's camera is 64x48"):
+        ds.image(ds.frame("a"))
+
+
 def test_resume_refuses_another_renderer(tmp_path: Path) -> None:
-    header = {"scene": {"name": "s"}, "generator": {"variant": "llvm_ad_mono", "mitsuba": "3.9.1"}}
-    DatasetWriter.create(tmp_path, header, camera_json(CAM))
-    DatasetWriter.create(tmp_path, header, camera_json(CAM))  # same renderer: resumes
+    header = {"name": "s", "generator": {"variant": "llvm_ad_mono", "mitsuba": "3.9.1"}}
+    _writer(tmp_path, header=header)
+    _writer(tmp_path, header=header)  # same renderer: resumes
     other = {**header, "generator": {"variant": "scalar_rgb", "mitsuba": "3.9.1"}}
     with pytest.raises(DatasetError, match="variant"):
-        DatasetWriter.create(tmp_path, other, camera_json(CAM))
+        _writer(tmp_path, header=other)

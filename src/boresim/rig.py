@@ -47,7 +47,7 @@ def as_built(scene: Scene) -> Scene:
         scene) is the same as-built component."""
         key = int.from_bytes(hashlib.sha256(what.encode()).digest()[:4], "little")
         u = np.random.default_rng([scene.seed, AS_BUILT_STREAM, key]).uniform(-1.0, 1.0, n)
-        return [float(bound * x) for x in u]
+        return [float(bound * x) + 0.0 for x in u]  # + 0.0: no -0.0 (hashes, JSON)
 
     d = scene_to_dict(scene)
     part = d.get("part")

@@ -12,6 +12,7 @@ from __future__ import annotations
 
 from functools import cache
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -100,10 +101,11 @@ def write_checkerboard_dataset(
     ``blank_frames`` adds dark noisy frames without a board (kind checkerboard), which the
     detector must report as not found.
     """
-    w = DatasetWriter.create(
+    w = make_writer(
         root,
-        {"scene": {"name": "test-checkerboard"}, "seed": 0, "generator": "tests/calib"},
-        camera_json(camera, {"bit_depth": 12, "pixel_pitch_um": 4.65, "read_noise_dn": noise_dn}),
+        camera,
+        {"bit_depth": 12, "pixel_pitch_um": 4.65, "read_noise_dn": noise_dn},
+        {"name": "test-checkerboard"},
     )
     X = board_points(inner_corners, square_mm)
     frames = [*poses, *([None] * blank_frames)]
@@ -128,11 +130,31 @@ def write_checkerboard_dataset(
             {**truth, "inner_corners": np.asarray(inner_corners)},
             {
                 "kind": "checkerboard",
-                "T_cam_target": T_list,
                 "pattern": {"inner_corners": list(inner_corners), "square_mm": square_mm},
             },
+            {"T_cam_target": T_list},
         )
     return root
+
+
+def make_writer(
+    root: Path,
+    camera: CameraModel,
+    sensor: dict[str, Any],
+    scene: dict[str, Any],
+    rig: dict[str, Any] | None = None,
+) -> DatasetWriter:
+    """A dataset writer for tests: the rig's nominal camera (the true focal length rounded,
+    principal point at the centre, no distortion) in rig.json, the true one in truth/."""
+    w_, h_ = camera.image_size
+    f = round(float(camera.K[0, 0]))
+    nominal = CameraModel.from_params((w_, h_), f, f, (w_ - 1) / 2, (h_ - 1) / 2)
+    return DatasetWriter.create(
+        root,
+        {"name": scene.get("name", "test"), "generator": {"name": "tests"}},
+        {"camera": camera_json(nominal, sensor), **(rig or {})},
+        {"scene": scene, "camera": camera_json(camera, sensor)},
+    )
 
 
 #: A small camera for image tests (fast to draw): 640×480, moderate barrel distortion.

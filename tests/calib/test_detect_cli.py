@@ -87,8 +87,15 @@ def test_dataset_detection_report(dataset: Path) -> None:
     assert lo.observations.n_views == 8
     bad = [f for f in lo.frames if not f.ok]
     assert len(bad) == 1 and "not found" in bad[0].reason
-    errs = [f.truth_rms_px for f in lo.frames if f.ok]
-    assert max(e for e in errs if e is not None) < 0.1
+    from boresim.evaluate.truth import open_truth
+
+    truth = open_truth(dataset)
+    obs = lo.observations
+    errs = [
+        float(np.sqrt(np.mean(np.sum((q - truth.arrays(v)["corners_px"]) ** 2, axis=1))))
+        for v, q in zip(obs.view_ids, obs.image_points, strict=True)
+    ]
+    assert max(errs) < 0.1, errs
 
 
 def test_cli_calibrates_dataset(
@@ -112,7 +119,10 @@ def test_cli_calibrates_dataset(
     cam = read_opencv_yaml(out.with_suffix(".zhang.yaml"))
     np.testing.assert_allclose(cam.K, np.array(z["K"]))
     assert cam.image_size == IMAGE_CAMERA.image_size
-    assert "zhang" in d["evaluation"] and not list(tmp_path.glob("res/.*tmp"))
+    assert "evaluation" not in d and not list(tmp_path.glob("res/.*tmp"))
+    score = json.loads((tmp_path / "res" / "camera.score.json").read_text())
+    assert set(score["methods"]) == {"zhang", "tsai", "opencv"}
+    assert "truth" in text  # the score is printed beside the result
 
 
 def test_cli_on_a_folder_of_images(dataset: Path, tmp_path: Path) -> None:
@@ -167,15 +177,19 @@ def test_cli_failure_exit_codes(
         ss=2,
     )
     capsys.readouterr()
-    rc = main(
-        ["calibrate", "camera", str(small), "--corners", "truth", "-o", str(tmp_path / "s.json")]
-    )
+    rc = main(["calibrate", "camera", str(small), "-o", str(tmp_path / "s.json")])
     err = capsys.readouterr().err
     assert rc == 1 and "too few usable views" in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1
     assert main(["calibrate", "camera", str(tmp_path / "nope"), "-o", "x.json"]) == 2
     assert main(["calibrate", "camera", str(dataset), "--board", "9x6", "-o", "x.json"]) == 2
-    assert main(["calibrate", "laser", str(dataset)]) == 2
+    with pytest.raises(SystemExit) as stop:  # argparse: --camera and -o are required
+        main(["calibrate", "laser", str(dataset)])
+    assert stop.value.code == 2
+    cam = tmp_path / "res.json"
+    assert main(["calibrate", "camera", str(dataset), "-o", str(cam)]) == 0
+    # a checkerboard dataset has neither step-target nor cylinder frames
+    assert main(["calibrate", "laser", str(dataset), "--camera", str(cam), "-o", "l.json"]) == 2
     with pytest.raises(SystemExit) as stop:  # argparse: the dataset argument is required
         main(["calibrate", "projector"])
     assert stop.value.code == 2

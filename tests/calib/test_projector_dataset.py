@@ -17,7 +17,7 @@ import pytest
 from boresim.calib import fringe as F
 from boresim.calib import projector as PJ
 from boresim.calib.observations import board_points
-from boresim.dataset import DatasetWriter, camera_json
+from .conftest import draw_checkerboard, make_writer
 from boresim.transforms import apply, euler_xyz_deg, rotvec
 
 CAM, PROJ, T_CP = PJ.seed2_rig(4)
@@ -51,24 +51,24 @@ def _scene() -> dict[str, object]:
 
 
 def write_fringe_dataset(root: Path, n_poses: int, rng: np.random.Generator) -> Path:
-    w = DatasetWriter.create(
-        root,
-        {"scene": _scene(), "seed": 0, "generator": "tests"},
-        camera_json(CAM, {"bit_depth": 12}),
-    )
+    scene = _scene()
+    rig = {"projector": {"resolution": scene["projector"]["resolution"]}}  # type: ignore[index]
+    w = make_writer(root, CAM, {"bit_depth": 12}, scene, rig)
     X = board_points(BOARD, SQUARE)
     for i in range(n_poses):
         T = PJ.seed2_board_pose(i)
         q = CAM.project(apply(T, X))
+        img = draw_checkerboard(CAM, T, BOARD, SQUARE, ss=4)
+        dn = np.clip(np.round(40 + 3000 * img + 4 * rng.standard_normal(img.shape)), 0, 4095)
         w.write_frame(
             f"checkerboard-{i:04d}",
-            np.zeros((CAM.image_size[1], CAM.image_size[0]), np.uint16),
+            dn.astype(np.uint16),
             {"corners_px": q, "object_points_mm": X, "visible": np.ones(len(X), bool)},
             {
                 "kind": "checkerboard",
-                "T_cam_target": T,
                 "pattern": {"inner_corners": list(BOARD), "square_mm": SQUARE},
             },
+            {"T_cam_target": T},
         )
         specs = [
             F.PatternSpec(k, a, p, n_steps=n, n_bits=b)  # type: ignore[arg-type]
@@ -96,15 +96,14 @@ def write_fringe_dataset(root: Path, n_poses: int, rng: np.random.Generator) -> 
             j = [s[0] for s in SETS].index(st.spec.kind)
             for k, img in enumerate(st.images):
                 fid = f"fringe-{i:04d}-{j:02d}-{st.spec.kind}-{st.spec.axis}-{k:02d}"
-                tr = truth if n_st == 0 and k == 0 else {"mask": syn.mask}
+                first = n_st == 0 and k == 0
+                ref = fid if first else f"fringe-{i:04d}-00-{syn.stacks[0].spec.kind}-x-00"
                 w.write_frame(
                     fid,
                     img.astype(np.uint16),
-                    tr,
+                    truth if first else {},
                     {
                         "kind": "fringe",
-                        "T_cam_target": T,
-                        "T_cam_proj": T_CP,
                         "pattern": {
                             "kind": st.spec.kind,
                             "axis": st.spec.axis,
@@ -114,6 +113,7 @@ def write_fringe_dataset(root: Path, n_poses: int, rng: np.random.Generator) -> 
                             "n_bits": 10 if st.spec.kind == "gray" else None,
                         },
                     },
+                    {"T_cam_target": T, "T_cam_proj": T_CP, "truth_frame": ref},
                 )
     return root
 
@@ -121,16 +121,20 @@ def write_fringe_dataset(root: Path, n_poses: int, rng: np.random.Generator) -> 
 @pytest.fixture(scope="module")
 def dataset(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return write_fringe_dataset(
-        tmp_path_factory.mktemp("fringe") / "ds", 3, np.random.default_rng(4)
+        tmp_path_factory.mktemp("fringe") / "ds", 5, np.random.default_rng(4)
     )
 
 
 def test_load_and_decode(dataset: Path) -> None:
+    from boresim.evaluate.truth import open_truth
+
+    truth = open_truth(dataset)
     corrs, poses = PJ.decode_dataset(dataset)
-    assert sorted(corrs) == [0, 1, 2]
+    assert sorted(corrs) == [0, 1, 2, 3, 4]
     for i, c in corrs.items():
         assert isinstance(c, F.Correspondence)
-        e = c.error_vs(poses[i].truth["proj_uv"], poses[i].truth["mask"])
+        t = truth.arrays(poses[i].frame_ids[0])
+        e = c.error_vs(t["proj_uv"], t["mask"])
         assert poses[i].white is None and len(poses[i].stacks) == 4
         assert e["coverage"] > 0.99 and e["u_max_px"] < 1.0 and e["v_max_px"] < 1.0
 
@@ -143,14 +147,15 @@ def test_calibrate_projector_command(
     p = argparse.ArgumentParser()
     cmd.add_arguments(p)
     out = tmp_path / "proj.json"
-    args = p.parse_args([str(dataset), "-o", str(out), "--corners", "truth"])
+    args = p.parse_args([str(dataset), "-o", str(out)])
     assert cmd.run(args) == 0
     text = capsys.readouterr().out
     assert "corner transfer: homography" in text and "corner transfer: bilinear" in text
     import json
 
     res = json.loads(out.read_text())
-    ev = res["evaluation"]["homography"]
+    assert "evaluation" not in res  # the score is a file of its own
+    ev = json.loads((tmp_path / "proj.score.json").read_text())["methods"]["homography"]
     assert abs(ev["projector"]["fx_pct"]) < 1.0
     assert ev["stereo"]["rotation_deg"] < 0.5 and ev["stereo"]["translation_mm"] < 5.0
     assert res["selected"]["T_cam_proj"]

@@ -14,9 +14,11 @@ from check_helpers import render_preset
 from boresim.check import CheckReport, check_dataset
 from boresim.check.thresholds import THRESHOLDS
 from boresim.cli import main
+from boresim.dataset import TRUTH_DIR, TRUTH_FILE
 
 
 def _frames(ds: Path) -> list[dict[str, Any]]:
+    """frames.json's entries (what the rig records; no truth)."""
     return list(json.loads((ds / "frames.json").read_text())["frames"])
 
 
@@ -24,8 +26,22 @@ def _first(ds: Path, kind: str) -> dict[str, Any]:
     return next(f for f in _frames(ds) if f["kind"] == kind)
 
 
+def _truth_json(ds: Path) -> dict[str, Any]:
+    return dict(json.loads((ds / TRUTH_FILE).read_text()))
+
+
+def _true_meta(ds: Path, frame: dict[str, Any]) -> dict[str, Any]:
+    """The frame's entry in truth/truth.json (its true metadata and ``arrays``)."""
+    return dict(_truth_json(ds)["frames"][frame["id"]])
+
+
+def _arrays(ds: Path, frame: dict[str, Any]) -> Path:
+    """The frame's truth npz."""
+    return ds / _true_meta(ds, frame)["arrays"]
+
+
 def _edit_truth(ds: Path, frame: dict[str, Any], **changes: Any) -> None:
-    path = ds / frame["truth"]
+    path = _arrays(ds, frame)
     with np.load(path) as z:
         arrays = {k: z[k] for k in z.files}
     for k, fn in changes.items():
@@ -80,8 +96,8 @@ def test_rifled_truth_follows_the_pit(preset_datasets: dict[str, Path]) -> None:
     (the CAD mesh, defects cut) does, and the check passes on that frame."""
     ds = preset_datasets["rifled_bore_scan"]
     frame = next(f for f in _frames(ds) if f["id"] == "stripe-0008")
-    assert frame["truth_defects"] is True
-    with np.load(ds / frame["truth"]) as z:
+    assert _true_meta(ds, frame)["truth_defects"] is True
+    with np.load(_arrays(ds, frame)) as z:
         depth = z["depth_mm"]
     levels = np.unique(np.round(depth[np.isfinite(depth)], 6))
     assert len(levels) == 3  # land, groove floor and the pit's floor
@@ -133,7 +149,7 @@ def test_a_dark_half_stripe_is_caught(preset_datasets: dict[str, Path], tmp_path
     ds = _copy(preset_datasets["seed1_cylinder"], tmp_path)
     frame = _first(ds, "stripe")
     img = cv2.imread(str(ds / frame["file"]), cv2.IMREAD_UNCHANGED)
-    with np.load(ds / frame["truth"]) as z:
+    with np.load(_arrays(ds, frame)) as z:
         cols = np.nonzero(np.isfinite(z["stripe_px"][0, :, 1]))[0]
     mid = int(np.median(cols))
     img[:, mid:] = img[:, :1].min()  # the right half of the stripe goes dark
@@ -154,7 +170,7 @@ def test_light_without_truth_is_caught(preset_datasets: dict[str, Path], tmp_pat
     ds = _copy(preset_datasets["seed1_cylinder"], tmp_path)
     frame = _first(ds, "stripe")
     img = cv2.imread(str(ds / frame["file"]), cv2.IMREAD_UNCHANGED)
-    with np.load(ds / frame["truth"]) as z:
+    with np.load(_arrays(ds, frame)) as z:
         v = z["stripe_px"][0, :, 1]
         mask = z["mask"]
     row = int(np.nanmedian(v)) + 40
@@ -163,6 +179,32 @@ def test_light_without_truth_is_caught(preset_datasets: dict[str, Path], tmp_pat
     report = check_dataset(ds)
     fc = next(f for f in report.frames if f.frame_id == frame["id"])
     assert not {g.name: g for g in fc.figures}["light_untrue"].ok
+
+
+@pytest.mark.slow
+def test_a_dark_crossing_is_caught(preset_datasets: dict[str, Path], tmp_path: Path) -> None:
+    """The sheet painted out (the face's level around it) where the truth says it crosses
+    the rows: every crossing the check counts is dark, the dots are still found, and only
+    that frame fails."""
+    import cv2
+
+    ds = _copy(preset_datasets["seed1_lightplane"], tmp_path)
+    frame = _first(ds, "light_plane")
+    img = cv2.imread(str(ds / frame["file"]), cv2.IMREAD_UNCHANGED)
+    with np.load(_arrays(ds, frame)) as z:
+        cross = z["crossing_px"][np.isfinite(z["crossing_px"]).all(1)]
+    assert len(cross)
+    for u, v in np.rint(cross).astype(int):
+        face = np.median(img[v - 12 : v + 13, u - 4 : u + 5])
+        img[v - 4 : v + 5, u - 2 : u + 3] = face
+    cv2.imwrite(str(ds / frame["file"]), img)
+    report = check_dataset(ds)
+    fc = next(f for f in report.frames if f.frame_id == frame["id"])
+    figs = {g.name: g for g in fc.figures}
+    assert figs["crossing_dark"].value == 1.0
+    assert not figs["crossing_dark"].ok
+    assert figs["dots_unfound"].ok
+    assert _failing(report) == {frame["id"]}
 
 
 @pytest.mark.slow
@@ -178,8 +220,9 @@ def test_damaged_files_are_named(
     if damage == "missing":
         (ds / frame["file"]).unlink()
     elif damage == "truncated_truth":
-        data = (ds / frame["truth"]).read_bytes()
-        (ds / frame["truth"]).write_bytes(data[: len(data) // 2])
+        path = _arrays(ds, frame)
+        data = path.read_bytes()
+        path.write_bytes(data[: len(data) // 2])
     elif damage == "wrong_size":
         img = cv2.imread(str(ds / frame["file"]), cv2.IMREAD_UNCHANGED)
         cv2.imwrite(str(ds / frame["file"]), img[:-2, :])
@@ -217,20 +260,72 @@ def test_cli_exit_codes(
     assert main(["check", str(tmp_path / "nothing")]) == 2
     assert "not a boresim dataset" in capsys.readouterr().err
 
+    no_truth = _copy(good, tmp_path / "no_truth")
+    shutil.rmtree(no_truth / TRUTH_DIR)
+    assert main(["check", str(no_truth)]) == 0
+    captured = capsys.readouterr()
+    assert "check: ok (9 light_plane; no truth/: files only)" in captured.out
+    assert "Traceback" not in captured.out + captured.err
+
 
 @pytest.mark.slow
 @pytest.mark.parametrize(
-    "damage", ["no_truth_key", "not_an_object", "bad_pattern", "fringe_truth_gone", "bad_inner"]
+    "name",
+    [
+        "seed1_cylinder",
+        "seed1_lightplane",
+        "rifled_bore_scan",
+        "seed1_checkerboard",
+        "seed2_projector_camera",
+    ],
+)
+def test_a_dataset_without_truth_gets_the_file_checks_only(
+    preset_datasets: dict[str, Path], tmp_path: Path, name: str
+) -> None:
+    """truth/ deleted (a real rig's dataset): every frame is checked as files only, and the
+    file checks still name a damaged image."""
+    import cv2
+
+    ds = _copy(preset_datasets[name], tmp_path)
+    shutil.rmtree(ds / TRUTH_DIR)
+    report = check_dataset(ds)
+    assert report.ok, report.failures
+    assert not report.has_truth and report.to_json()["truth"] is False
+    assert len(report.frames) == len(_frames(ds))
+    for fc in report.frames:
+        assert not fc.figures and not fc.problems and "files only" in fc.note, fc
+
+    frame = _frames(ds)[-1]
+    img = cv2.imread(str(ds / frame["file"]), cv2.IMREAD_UNCHANGED)
+    cv2.imwrite(str(ds / frame["file"]), img[:-2, :])
+    report = check_dataset(ds)
+    assert _failing(report) == {frame["id"]}
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize(
+    "damage",
+    [
+        "no_truth_key",
+        "no_truth_entry",
+        "not_an_object",
+        "bad_pattern",
+        "fringe_truth_gone",
+        "bad_inner",
+    ],
 )
 def test_malformed_entries_are_problems_not_tracebacks(
     preset_datasets: dict[str, Path], tmp_path: Path, damage: str
 ) -> None:
     ds = _copy(preset_datasets["seed2_projector_camera"], tmp_path)
     frames = _frames(ds)
+    truth = _truth_json(ds)
     fringe = [f for f in frames if f["kind"] == "fringe"]
     board = next(f for f in frames if f["kind"] == "checkerboard")
-    if damage == "no_truth_key":
-        del board["truth"]
+    if damage == "no_truth_key":  # a truth entry with no arrays: that frame has no truth
+        del truth["frames"][board["id"]]["arrays"]
+    elif damage == "no_truth_entry":  # the dataset has truth, but none for this frame
+        del truth["frames"][board["id"]]
     elif damage == "not_an_object":
         frames.append("stripe-9999")  # type: ignore[arg-type]
     elif damage == "bad_pattern":
@@ -241,6 +336,7 @@ def test_malformed_entries_are_problems_not_tracebacks(
         board["pattern"]["inner_corners"] = [3, 3]
         _edit_truth(ds, board, inner_corners=lambda a: np.array([2, 2]))
     (ds / "frames.json").write_text(json.dumps({"frames": frames}))
+    (ds / TRUTH_FILE).write_text(json.dumps(truth))
     report = check_dataset(ds)
     if damage == "no_truth_key":
         fc = next(f for f in report.frames if f.frame_id == board["id"])
@@ -251,6 +347,7 @@ def test_malformed_entries_are_problems_not_tracebacks(
         return
     assert not report.ok
     expected = {
+        "no_truth_entry": board["id"],
         "not_an_object": "#",
         "bad_pattern": fringe[1]["id"],
         "fringe_truth_gone": fringe[1]["id"],

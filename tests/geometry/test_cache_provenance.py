@@ -11,8 +11,11 @@ from boresim.scene import Checkerboard, Probe, Scene
 
 
 def test_cache_hit_writes_this_scenes_json_and_swaps_old_outputs(tmp_path: Path) -> None:
-    a = Scene(name="a", probe=Probe())
-    b = Scene(name="b", seed=7, probe=Probe())  # same geometry key, another scene
+    from boresim.scene import Tolerances
+
+    a = Scene(name="a", probe=Probe(), tolerances=Tolerances.ideal())
+    # same geometry key (the ideal rig: the seed draws no deviation), another scene
+    b = Scene(name="b", seed=7, probe=Probe(), tolerances=Tolerances.ideal())
     cache = tmp_path / "cache"
     geometry.write_atomic(geometry.build(a, cache_dir=cache), tmp_path / "A")
     gb = geometry.build(b, cache_dir=cache)

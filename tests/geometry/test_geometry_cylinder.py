@@ -67,7 +67,10 @@ def built(request, tmp_path_factory):
     geo = build(scene, use_cache=False)
     meshes = exported(geo, out)
     feats = json.loads((out / "features.json").read_text())
-    return cyl, meshes["part"], feats
+    # the part is built as built: its depths carry the drawn machining errors
+    from boresim.rig import as_built
+
+    return as_built(scene).part, meshes["part"], feats
 
 
 def _steps_and_grooves(feats):
@@ -139,9 +142,10 @@ def test_feature_table_is_complete(built):
         n = s.n_steps if isinstance(s, SteppedGroove) else s.count
         assert len(mine) == n
         if isinstance(s, SteppedGroove):
-            assert [f["depth_mm"] for f in mine] == pytest.approx(
-                [k * s.step_depth_mm for k in range(1, n + 1)]
-            )
+            assert [f["depth_mm"] for f in mine] == pytest.approx(s.step_depths_mm())
+            # within the machining tolerance of the drawing
+            nominal = [k * s.step_depth_mm for k in range(1, n + 1)]
+            assert np.allclose([f["depth_mm"] for f in mine], nominal, atol=0.005, rtol=0)
     for f in part["features"]:
         assert f["floor_radius_mm"] == pytest.approx(cyl.bore_radius_mm + f["depth_mm"])
         assert f["arc_mm"] == pytest.approx(np.array(f["theta_rad"]) * cyl.bore_radius_mm)

@@ -57,7 +57,13 @@ def probe_meshes(tmp_path, probe):
 
 
 def test_mirror_deviations(tmp_path):
+    exact = {"tilt_error_deg": (0.0, 0.0)}  # as built = nominal: no drawn tilt
     probe = Probe(housing=Housing())
+    probe = probe.model_copy(
+        update={
+            m: getattr(probe, m).model_copy(update=exact) for m in ("camera_mirror", "laser_mirror")
+        }
+    )
     meshes, feats = probe_meshes(tmp_path, probe)
     for name in ("camera_mirror", "laser_mirror", "housing"):
         assert meshes[name].is_watertight, name

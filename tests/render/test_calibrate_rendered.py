@@ -1,5 +1,6 @@
 """Rendered images → detected corners → calibration: the whole camera chain on the renderer's
-output (not on points), scored against the true camera of the scene."""
+output (not on points), scored against the true camera of the scene. The rig is ideal (no
+print-scale error), so the only errors are the injected noise's."""
 
 from __future__ import annotations
 
@@ -12,7 +13,8 @@ from boresim.calib import calibrate_camera, evaluate
 from boresim.calib.io import load_observations
 from boresim.render.checkerboard import CheckerboardSource
 from boresim.render.pipeline import render_dataset
-from boresim.scene import load_scene, with_image_scale
+from boresim.evaluate.truth import open_truth
+from boresim.scene import Tolerances, load_scene, with_image_scale
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"
 
@@ -20,6 +22,7 @@ SCENES = Path(__file__).resolve().parents[2] / "scenes"
 @pytest.fixture(scope="module")
 def seed1_small(tmp_path_factory: pytest.TempPathFactory, variant: str) -> Path:
     scene = with_image_scale(load_scene(SCENES / "seed1_checkerboard.toml"), 0.25)  # 348x260
+    scene = scene.model_copy(update={"tolerances": Tolerances.ideal()})
     out = tmp_path_factory.mktemp("seed1-small")
     render_dataset(scene, out, sources=[CheckerboardSource()], variant=variant)
     return out
@@ -29,10 +32,15 @@ def test_rendered_seed1_set_calibrates_to_the_truth(seed1_small: Path) -> None:
     loaded = load_observations(seed1_small, timeout_s=None)
     obs = loaded.observations
     assert obs.n_views == 15, [f.reason for f in loaded.frames if not f.ok]
-    truth = loaded.truth_camera
-    assert truth is not None
+    t = open_truth(seed1_small)
+    truth = t.camera_model()
     # Detected corners against the analytic projection: detector + render + sensor noise.
-    rms = [f.truth_rms_px for f in loaded.frames]
+    rms = []
+    for vid, q in zip(obs.view_ids, obs.image_points, strict=True):
+        qt = t.arrays(vid)["corners_px"]
+        if np.linalg.norm(q[::-1] - qt) < np.linalg.norm(q - qt):
+            q = q[::-1]  # a symmetric board: the detector's orientation may be the other
+        rms.append(float(np.sqrt(np.mean(np.sum((q - qt) ** 2, axis=1)))))
     assert max(rms) < 0.15, rms  # type: ignore[type-var]
     for method in ("zhang", "opencv"):
         res = calibrate_camera(obs, method)

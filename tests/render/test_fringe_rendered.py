@@ -111,17 +111,20 @@ def test_truth_written_once_per_pose(tmp_path: Path, variant: str) -> None:
     sc = sc.model_copy(update={"projector": sc.projector.model_copy(update={"patterns": sets})})
     render_dataset(sc, tmp_path / "ds", sources=[FringeSource()], variant=variant)
     from boresim.dataset import open_dataset
+    from boresim.evaluate.truth import open_truth
 
     ds = open_dataset(tmp_path / "ds")
+    truth = open_truth(tmp_path / "ds")
     frames = list(ds.of_kind("fringe"))
     assert len(frames) == 4
     first = frames[0]["id"]
-    assert all(f["truth_frame"] == first for f in frames)
-    assert set(ds.truth(frames[0])) == {"proj_uv", "position_cam_mm", "mask"}
-    assert all(ds.truth(f) == {} for f in frames[1:])
-    # the reader follows the reference whatever frame of the pose it meets first
+    assert all("truth_frame" not in f for f in frames)  # truth metadata stays in truth/
+    assert all(truth.frame(f)["truth_frame"] == first for f in frames)
+    assert set(truth.arrays(frames[0])) == {"proj_uv", "position_cam_mm", "mask"}
+    assert truth.arrays(frames[0])["mask"].shape == (241, 324)
+    assert all(truth.arrays(f) == {} for f in frames[1:])
     poses = PJ.load_fringe_poses(tmp_path / "ds")
-    assert poses[0].truth["mask"].shape == (241, 324) and poses[0].truth["mask"].any()
+    assert poses[0].frame_ids == [f["id"] for f in frames]
     assert poses[0].white is not None and len(poses[0].stacks) == 1
 
 

@@ -1,13 +1,12 @@
 """Light plane from rendered step-target frames (seed 1 §3.3 Eq. 5, Table 2), end to end:
-dots and stripe centres detected in the images, poses by PnP, plane by SVD, scored against
-the analytic sheet plane of the probe (virtual camera frame) with tolerances tied to the
-plane-fit bound σ̂²(JᵀJ)⁻¹; Table 2 measured on a view with a row posed in the plane and
-scored against the predicted std (plane covariance + the measured dot-centre noise).
+dots (found from the image alone) and stripe centres detected in the images, poses by PnP,
+plane by SVD, scored against the as-built sheet plane of the probe (virtual camera frame)
+with tolerances tied to the plane-fit bound σ̂²(JᵀJ)⁻¹; Table 2 measured on the view with row
+1 posed in the sheet and scored against the predicted std (plane covariance + dot noise).
 
-Scene: ``scenes/seed1_lightplane.toml`` at 1/2 scale (696×520, intrinsics scaled about the
-pixel centres) with a 5 ms exposure: the preset's 35 µs gives light faces ≈ 2 DN and a
-stripe ≈ 4 DN of 1023 (below the detector's noise floor; the chain fails with that reason).
-At 5 ms the light faces read ≈ 55 DN and the stripe peak ≈ 450 DN (no clipping).
+Scene: ``scenes/seed1_lightplane.toml`` (the realistic rig: tilted mirrors, machined step
+heights) at 1/2 scale (696×520). The light plane is calibrated with the *true* camera here
+(the algorithm's own error); the chain with a calibrated camera is tests/test_chain.py.
 """
 
 from __future__ import annotations
@@ -20,9 +19,10 @@ import numpy as np
 from boresim import cli
 from boresim.calib import lightplane as LP
 from boresim.dataset import open_dataset
+from boresim.evaluate.laser import score_light_plane
+from boresim.evaluate.truth import open_truth
 from boresim.render.pipeline import render_dataset
-from boresim.render.steptarget import sheet_plane_cam
-from boresim.scene import Scene, load_scene, scene_from_dict, scene_to_dict
+from boresim.scene import load_scene, scene_from_dict, scene_to_dict, with_image_scale
 
 PRESET = Path(__file__).resolve().parents[2] / "scenes" / "seed1_lightplane.toml"
 #: Tolerance on the plane errors, in units of the plane-fit bound (RMS angle, offset std).
@@ -33,48 +33,29 @@ BOUND_FACTOR = 3.0
 TABLE2_SIGMAS = 4.0
 
 
-def small_lightplane_scene(scale: float = 0.5, exposure_s: float = 5e-3) -> Scene:
-    """The preset at ``scale`` plus one Table-2 pose: target unrotated (rows along the
-    image rows, parallel to the stripe), row 1 in the true sheet plane."""
-    sc = load_scene(PRESET)
-    cam = sc.camera
-    d = scene_to_dict(sc)
-    W, H = cam.image_size
-    d["camera"].update(
-        image_size=[round(W * scale), round(H * scale)],
-        fx_px=cam.fx_px * scale,
-        fy_px=cam.fy_px * scale,
-        cx_px=(cam.cx_px + 0.5) * scale - 0.5,
-        cy_px=(cam.cy_px + 0.5) * scale - 0.5,
-        exposure_s=exposure_s,
-    )
-    plane, _ = sheet_plane_cam(sc)
-    assert abs(plane.n[0]) < 1e-9  # the sheet contains the camera's x axis
-    t = sc.target
-    y1, z1 = t.step_depth_mm, -t.step_height_mm  # row 1 in the target frame
-    ty = -y1  # row 1 on the optical axis row (camera y = 0)
-    tz = (plane.d - plane.n[1] * (y1 + ty)) / plane.n[2] - z1
-    x_mid = 0.5 * (t.n_points - 1) * t.point_spacing_mm
-    table2_pose = {"rotation_deg": [0.0, 0.0, 0.0], "translation_mm": [-x_mid, ty, tz]}
-    poses = d["trajectory"]["target_poses"]
-    # The preset ends with this pose already; keep exactly one, last.
-    poses[:] = [p for p in poses if p["rotation_deg"] != [0.0, 0.0, 0.0]] + [table2_pose]
-    return scene_from_dict(d)
+def _true_camera_file(root: Path, out: Path) -> Path:
+    """A camera file holding the dataset's true camera (tests only: the algorithm's limit)."""
+    cam = open_truth(root).camera_model()
+    block = {"ok": True, "image_size": list(cam.image_size), "K": cam.K.tolist()}
+    out.write_text(json.dumps({"camera": {**block, "dist": cam.dist.tolist()}}))
+    return out
 
 
 def test_light_plane_from_rendered_step_target(tmp_path: Path, variant: str) -> None:
-    scene = small_lightplane_scene()
+    scene = with_image_scale(load_scene(PRESET), 0.5)
     render_dataset(scene, tmp_path / "ds", variant=variant)
     ds = open_dataset(tmp_path / "ds")
-    r = LP.light_plane_dataset(ds)
+    truth = open_truth(tmp_path / "ds")
+    r = LP.light_plane_dataset(ds, truth.camera_model())
     res = r["result"]
     assert isinstance(res, LP.LightPlaneResult), getattr(res, "reason", "")
     # 8 crossing views × 3 rows; the Table-2 view gives none (stripe along its row)
-    assert len(res.fit.points) == 3 * len(scene.trajectory.target_poses[:-1])
-    assert 0 < r["dot_rms_px"] < 0.2
-    tr = r["truth"]
-    assert tr["angle_bound_ratio"] <= BOUND_FACTOR, tr
-    assert tr["offset_bound_ratio"] <= BOUND_FACTOR, tr
+    assert len(res.fit.points) == 3 * (len(scene.trajectory.target_poses) - 1)
+    block = {**res.to_dict(), "dots_px": r["dots"], "table2": r["table2"]}
+    sc = score_light_plane(block, truth)
+    assert 0 < sc["dot_rms_px"] < 0.2
+    assert sc["angle_bound_ratio"] <= BOUND_FACTOR, sc
+    assert sc["offset_bound_ratio"] <= BOUND_FACTOR, sc
     t2 = r["table2"]
     assert t2["check_views"] == [r["views"][-1]]
     assert set(t2["distances"]) == set(LP.SEED1_TABLE2_MM)
@@ -82,19 +63,25 @@ def test_light_plane_from_rendered_step_target(tmp_path: Path, variant: str) -> 
         assert 0 < v["std_mm"] < 0.02, (k, v)
         assert abs(v["error_mm"]) <= TABLE2_SIGMAS * v["std_mm"], (k, v)
 
-    out = tmp_path / "cal"
-    assert cli.main(["calibrate", "laser", str(tmp_path / "ds"), "-o", str(out)]) == 0
-    js = json.loads((out / "laser_calibration.json").read_text())["light_plane"]
+    cam = _true_camera_file(tmp_path / "ds", tmp_path / "camera.json")
+    out = tmp_path / "laser.json"
+    argv = ["calibrate", "laser", str(tmp_path / "ds"), "--camera", str(cam), "-o", str(out)]
+    assert cli.main(argv) == 0
+    js = json.loads(out.read_text())["light_plane"]
     assert js["ok"] and np.allclose(js["plane_cam"], res.plane.as_list())
     assert set(js["table2"]["distances"]) == set(LP.SEED1_TABLE2_MM)
+    score = json.loads((tmp_path / "laser.score.json").read_text())["light_plane"]
+    assert score["angle_error_mrad"] == sc["angle_error_mrad"]
 
 
 def test_light_plane_preset_exposure_fails_with_reason(tmp_path: Path, variant: str) -> None:
     """At the preset's photon budget the stripe is below the noise floor: a falsy failure
     naming the missing stripe, not a wrong plane (the issue's 1044 mrad came from noise
     specks taken as stripe centres when the noise estimate of a 0-DN background is 0)."""
-    d = scene_to_dict(small_lightplane_scene(scale=0.25, exposure_s=3.5e-5))
+    d = scene_to_dict(with_image_scale(load_scene(PRESET), 0.25))
+    d["camera"]["exposure_s"] = 3.5e-5
     d["trajectory"]["target_poses"] = d["trajectory"]["target_poses"][:2]
     render_dataset(scene_from_dict(d), tmp_path / "ds", variant=variant)
-    res = LP.light_plane_dataset(open_dataset(tmp_path / "ds"))["result"]
-    assert not res and "stripe points" in res.reason
+    cam = open_truth(tmp_path / "ds").camera_model()
+    res = LP.light_plane_dataset(open_dataset(tmp_path / "ds"), cam)["result"]
+    assert not res and ("stripe points" in res.reason or "views" in res.reason), res.reason

@@ -24,7 +24,9 @@ import numpy as np
 import pytest
 
 from boresim.calib import groove as G
+from boresim.calib.lightplane import Plane
 from boresim.dataset import open_dataset
+from boresim.evaluate.truth import open_truth
 from boresim.render.pipeline import render_dataset
 from boresim.render.probe import sheet_planes_probe, working_distance_mm
 from boresim.scene import Scene, load_scene, scene_from_dict, scene_to_dict, with_image_scale
@@ -59,6 +61,9 @@ def cylinder_scene(tilt_deg: float, stations: list[tuple[float, float]]) -> Scen
     d["part"].update(length_mm=150.0, sections=SECTIONS)
     d["probe"]["laser_mirror"]["tilt_error_deg"] = [tilt_deg, 0.0]
     d["trajectory"] = {"probe_poses": [{"z_mm": z, "roll_deg": r} for z, r in stations]}
+    # no other deviation: the tilt is the one error this test follows (as-built, unknown
+    # to the rig, whose nominal probe has none)
+    d["tolerances"] = {k: 0.0 for k in d["tolerances"]}
     return scene_from_dict(d)
 
 
@@ -99,9 +104,13 @@ def measured(tmp_path_factory: pytest.TempPathFactory, variant: str) -> dict[str
         cylinder_scene(TILT_DEG, stations(TILT_DEG, False)), root / "tilted", variant=variant
     )
     dn, dt = open_dataset(root / "nominal"), open_dataset(root / "tilted")
-    assert dn.scene is not None
-    fn, ft = G.stripe_frames_profiles(dn), G.stripe_frames_profiles(dt)
-    cal, ref, steps = G.calibrate_laser_dataset(fn, dn.scene["part"])
+    camera = open_truth(root / "nominal").camera_model()
+    tt = open_truth(root / "tilted")
+    true_tilted = Plane.from_list(tt.frame(dt.frames[0])["laser"]["planes_cam"][0])
+    # nominal frames through the rig's plane (exact: no tilt), tilted frames through their
+    # own true plane (the last test); the others replace it
+    fn, ft = G.stripe_frames_profiles(dn, camera), G.stripe_frames_profiles(dt, camera, true_tilted)
+    cal, ref, steps = G.calibrate_laser_dataset(fn, G.part_info(dn)["part"])
     assert isinstance(cal, G.LaserCalibration), getattr(cal, "reason", "")
     assert len(ref) == 1 and len(steps) == 3
     # the operator: nominal relation and plane; the reference stripe re-taken on the smooth
@@ -109,7 +118,7 @@ def measured(tmp_path_factory: pytest.TempPathFactory, variant: str) -> dict[str
     assert G.feature_at(G.part_features(dt), ft[0]["z_mm"], 0.0)["id"] == "bore"
     operator = dataclasses.replace(cal, v_ref_px=ft[0]["v"])
     view_nominal: G.ProbeView = fn[0]["view"]
-    noise = dn.camera["noise_model"]
+    noise = dn.noise_model
     feats = G.part_features(dn)
     grooves_n = [s for s in G.score_plateaus(fn, cal, feats, noise) if "groove" in s.feature]
     grooves_t = [s for s in G.score_plateaus(ft, operator, feats, noise) if "groove" in s.feature]
@@ -137,18 +146,18 @@ def test_stations_put_the_tilted_stripe_on_every_floor(measured: dict[str, Any])
 
 def test_relative_method_bias_matches_prediction(measured: dict[str, Any]) -> None:
     pred = measured["pred"]
-    noise_only = {s.feature: s.err_relative_mm for s in measured["grooves_n"]}
+    noise_only = {s.feature: s.dev_relative_mm for s in measured["grooves_n"]}
     for s in measured["grooves_t"]:
         p = s.plateau
-        b_pred, _ = pred[s.truth_mm].at(np.arange(p.start, p.stop))
+        b_pred, _ = pred[s.nominal_mm].at(np.arange(p.start, p.stop))
         # +13.3 µm per mm predicted; ±20 %: the noise-only error (same relation, nominal
         # frames) is ≤ 1.4 µm, i.e. ≤ 5 % of the 2 mm bias, and the relation's model error
         # (DEPTH_MODEL_FLOOR_MM = 5 µm) is not all common to the two frames
-        assert b_pred / s.truth_mm == pytest.approx(13.3e-3, rel=0.02)
-        assert s.err_relative_mm == pytest.approx(b_pred, rel=0.2), s.to_dict()
+        assert b_pred / s.nominal_mm == pytest.approx(13.3e-3, rel=0.02)
+        assert s.dev_relative_mm == pytest.approx(b_pred, rel=0.2), s.to_dict()
         # clearly above noise: ≥ 5x the noise-only error and outside the scoring tolerance
         assert abs(noise_only[s.feature]) < 0.2 * b_pred
-        assert s.err_relative_mm > s.tol_mm
+        assert s.dev_relative_mm > s.tol_mm
 
 
 def test_triangulation_with_nominal_plane_is_biased_as_predicted(
@@ -166,20 +175,20 @@ def test_triangulation_with_nominal_plane_is_biased_as_predicted(
         r, _, _ = G.cylindrical(G.triangulate_bore(wrong, np.stack([cols, f["v"][cols]], 1)))
         r0, _, _ = G.cylindrical(G.triangulate_bore(ref_view, np.stack([cols, ref["v"][cols]], 1)))
         floor, wall = float(np.median(r)) - R, float(np.median(r0)) - R
-        _, b_floor = pred[s.truth_mm].at(cols)
+        _, b_floor = pred[s.nominal_mm].at(cols)
         _, b_wall = pred[0.0].at(cols)
         # the wall reads 1.7–1.8 mm deep (the trace moved 1.78 mm along the axis), the floor
         # deeper still: each within the plateau's noise tolerance of the prediction
         assert 1.65 < b_wall < 1.85
         assert wall == pytest.approx(b_wall, abs=s.tol_mm)
-        assert floor - s.truth_mm == pytest.approx(b_floor, abs=s.tol_mm)
+        assert floor - s.nominal_mm == pytest.approx(b_floor, abs=s.tol_mm)
         # the groove's depth (floor − wall, same columns): ≈ +60 µm per mm, within 20 %
         b_depth = b_floor - b_wall
-        assert b_depth / s.truth_mm == pytest.approx(60e-3, rel=0.05)
-        assert floor - wall - s.truth_mm == pytest.approx(b_depth, rel=0.2)
+        assert b_depth / s.nominal_mm == pytest.approx(60e-3, rel=0.05)
+        assert floor - wall - s.nominal_mm == pytest.approx(b_depth, rel=0.2)
 
 
 def test_triangulation_with_true_plane_is_unbiased(measured: dict[str, Any]) -> None:
     for s in measured["grooves_t"]:
         # the frames' own (true, tilted) light plane: within the noise tolerance
-        assert abs(s.err_triangulated_mm) <= s.tol_mm, s.to_dict()
+        assert abs(s.dev_triangulated_mm) <= s.tol_mm, s.to_dict()

@@ -35,18 +35,26 @@ def test_same_scene_and_seed_give_identical_images(tmp_path, variant):
     c = render(scene.model_copy(update={"seed": scene.seed + 1}), tmp_path / "c")
     assert not np.array_equal(ia["checkerboard-0000"], _images(c)["checkerboard-0000"])
     # header, camera and frames
+    from boresim.evaluate.truth import open_truth
+    from boresim.rig import as_built
+    from boresim.scene import scene_to_dict
+
     h = a.header
-    assert h["schema_version"] == 1 and h["seed"] == scene.seed
-    assert h["scene"]["name"] == scene.name and h["units"]["length"] == "mm"
+    assert h["schema_version"] == 2 and "scene" not in h and "seed" not in h
+    assert h["name"] == scene.name and h["units"]["length"] == "mm"
     g = h["generator"]
     assert g["variant"] == variant and g["mitsuba"] and g["drjit"] and g["version"]
     assert "git_sha" in g
-    assert a.camera["bit_depth"] == scene.camera.sensor.bit_depth
+    assert a.rig_camera["bit_depth"] == scene.camera.sensor.bit_depth
     f = a.frames[0]
-    assert f["kind"] == "checkerboard" and np.asarray(f["T_cam_target"]).shape == (4, 4)
+    assert f["kind"] == "checkerboard" and "T_cam_target" not in f and "spp" not in f
     assert f["pattern"] == {"inner_corners": [8, 6], "square_mm": 15.0}
-    assert f["spp"] == scene.render.spp and f["exposure_s"] == scene.camera.exposure_s
-    t = a.truth(f)
+    assert f["exposure_s"] == scene.camera.exposure_s
+    truth = open_truth(a.root)
+    assert truth.scene == scene_to_dict(as_built(scene))
+    tf = truth.frame(f)
+    assert np.asarray(tf["T_cam_target"]).shape == (4, 4) and tf["spp"] == scene.render.spp
+    t = truth.arrays(f)
     assert t["corners_px"].shape == (48, 2) and t["object_points_mm"].shape == (48, 3)
     assert t["visible"].dtype == bool
 
@@ -87,7 +95,12 @@ def test_interrupted_render_leaves_complete_frames_and_resumes(tmp_path, variant
     ds = open_dataset(out)
     assert [f["id"] for f in ds.frames] == ["checkerboard-0000", "checkerboard-0001"]
     assert sorted(p.name for p in (out / "images").iterdir()) == ["000000.png", "000001.png"]
-    assert len(list((out / "truth").iterdir())) == 2  # no temporary files left behind
+    # no temporary files left behind: two frames' arrays and truth.json
+    assert sorted(p.name for p in (out / "truth").iterdir()) == [
+        "000000.npz",
+        "000001.npz",
+        "truth.json",
+    ]
     for f in ds.frames:
         assert ds.image(f).shape == (240, 320)
     # resume: the two finished frames are skipped, the other two rendered
@@ -152,8 +165,8 @@ def test_cli_render(tmp_path, variant):
     r = render()
     assert r.returncode == 0, r.stderr
     assert "1 frames rendered" in r.stdout
-    header = json.loads((out / "dataset.json").read_text())
-    assert header["scene"]["render"]["spp"] == 1
+    truth = json.loads((out / "truth" / "truth.json").read_text())
+    assert truth["scene"]["render"]["spp"] == 1
     r2 = render()
     assert "0 frames rendered, 1 already complete" in r2.stdout
 

@@ -3,7 +3,9 @@
 intrinsics scaled about the pixel centres), rendered from the CAD mesh (which carries the
 defects). Groove depth, diameter / wear, widths and twist are scored against features.json
 with the noise-derived tolerances of :mod:`boresim.calib.bore`; the pit lies under a stripe
-and must be found, with no false alarms."""
+and must be found, with no false alarms. The rig is ideal (as built = nominal) and the
+camera the true one: the measurement algorithm's own error. The measurement sees the bore
+as drawn (no defects, no wear); the truth's feature table scores it."""
 
 from __future__ import annotations
 
@@ -15,6 +17,7 @@ import numpy as np
 from boresim.calib import bore as B
 from boresim.calib import groove as G
 from boresim.dataset import open_dataset
+from boresim.evaluate.truth import open_truth
 from boresim.render.pipeline import render_dataset
 from boresim.scene import Scene, load_scene, scene_from_dict, scene_to_dict, with_image_scale
 
@@ -43,6 +46,7 @@ def small_rifled_scene() -> Scene:
     d["trajectory"] = {
         "probe_scan": {"z_start_mm": 5.0, "z_step_mm": 10.0, "count": 3, "rolls_deg": [0.0, 90.0]}
     }
+    d["tolerances"] = {k: 0.0 for k in d["tolerances"]}
     return scene_from_dict(d)
 
 
@@ -54,11 +58,14 @@ def test_rifled_bore_measurement_on_rendered_scan(tmp_path: Path, variant: str) 
         scene, tmp_path / "ds", geometry=geo.build(scene, use_cache=False), variant=variant
     )
     ds = open_dataset(tmp_path / "ds")
-    frames = G.stripe_frames_profiles(ds)
+    truth = open_truth(tmp_path / "ds")
+    frames = G.stripe_frames_profiles(ds, truth.camera_model())
     assert len(frames) == 6
-    feats = G.part_features(ds)
-    assert ds.scene is not None and feats is not None
-    m = B.measure_rifled_bore(frames, ds.scene["part"], ds.camera["noise_model"], feats)
+    design = ds.rig_section("part")
+    assert "defects" not in design and "wear" not in design  # what inspection must find
+    feats = G.features_of(truth.part)
+    assert feats is not None
+    m = B.measure_rifled_bore(frames, design, ds.noise_model, feats)
     assert isinstance(m, B.BoreMeasurement), getattr(m, "reason", "")
     assert len(m.points_bore_mm) > 1000
 

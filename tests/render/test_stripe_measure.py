@@ -1,7 +1,9 @@
 """The laser-stripe chain end to end on rendered frames of the seed 1 cylinder: the
 depth–displacement relation calibrated on the stepped grooves, then the depths of the
 1 mm and 2 mm groove arrays by the relative method and by triangulation, scored against
-features.json with the noise-derived tolerance (DESIGN.md §8)."""
+the as-built features with the noise-derived tolerance (docs/calibration.md). The rig is
+ideal (as built = nominal) and the camera the true one: what is left is the algorithm's
+own error, within the noise. The realistic rig's chain is tests/test_chain.py."""
 
 from __future__ import annotations
 
@@ -13,6 +15,7 @@ from boresim.calib import groove as G
 from boresim.calib import laser_tolerances as tol
 from boresim.dataset import open_dataset
 from boresim.render.pipeline import render_dataset
+from boresim.evaluate.truth import open_truth
 from boresim.scene import Scene, load_scene, scene_from_dict, scene_to_dict, with_image_scale
 
 PRESET = Path(__file__).resolve().parents[2] / "scenes" / "seed1_cylinder.toml"
@@ -31,6 +34,7 @@ def small_cylinder_scene(stations: list[tuple[float, float]], spp: int = 16) -> 
     d["laser"].update(thickness_mm=0.4, power_mw=2.5)
     d["render"].update(spp=spp)
     d["trajectory"] = {"probe_poses": [{"z_mm": z, "roll_deg": r} for z, r in stations]}
+    d["tolerances"] = {k: 0.0 for k in d["tolerances"]}
     return scene_from_dict(d)
 
 
@@ -45,43 +49,45 @@ def test_groove_depths_on_rendered_cylinder(tmp_path: Path, variant: str) -> Non
     scene = small_cylinder_scene(STATIONS)
     render_dataset(scene, tmp_path / "ds", variant=variant)
     ds = open_dataset(tmp_path / "ds")
-    frames = G.stripe_frames_profiles(ds)
+    camera = open_truth(tmp_path / "ds").camera_model()
+    frames = G.stripe_frames_profiles(ds, camera)  # the rig's plane: exact on the ideal rig
     assert len(frames) == len(STATIONS)
-    assert ds.scene is not None
-    cal, ref, steps = G.calibrate_laser_dataset(frames, ds.scene["part"])
+    cal, ref, steps = G.calibrate_laser_dataset(frames, G.part_info(ds)["part"])
     assert isinstance(cal, G.LaserCalibration), getattr(cal, "reason", "")
     assert len(ref) == 1 and len(steps) == 3
     assert cal.relation.residual_mm < tol.DEPTH_MODEL_FLOOR_MM
-    scores = G.score_plateaus(frames, cal, G.part_features(ds), ds.camera["noise_model"])
+    scores = G.score_plateaus(frames, cal, G.part_features(ds), ds.noise_model)
     grooves = {s.feature: s for s in scores if "groove" in s.feature}
     assert "s3.groove1" in grooves and "s4.groove1" in grooves, sorted(grooves)
     for s in grooves.values():
         # the noise floor is well below the model floor at this photon budget
         assert 0 < s.sigma_h_mm < tol.DEPTH_MODEL_FLOOR_MM
-        assert abs(s.err_relative_mm) <= s.tol_mm, s.to_dict()
-        assert abs(s.err_triangulated_mm) <= s.tol_mm, s.to_dict()
+        assert abs(s.dev_relative_mm) <= s.tol_mm, s.to_dict()
+        assert abs(s.dev_triangulated_mm) <= s.tol_mm, s.to_dict()
     # every plateau (steps, lands, bore) is matched to the CAD table and within tolerance
     for s in scores:
-        assert abs(s.err_triangulated_mm) <= s.tol_mm, s.to_dict()
-        assert np.isfinite(s.err_relative_mm) and abs(s.err_relative_mm) <= s.tol_mm
+        assert abs(s.dev_triangulated_mm) <= s.tol_mm, s.to_dict()
+        assert np.isfinite(s.dev_relative_mm) and abs(s.dev_relative_mm) <= s.tol_mm
 
     # The same chain through the CLI: calibrate laser, then measure with that calibration.
     import json
 
     from boresim import cli
 
-    cal_dir, out = tmp_path / "cal", tmp_path / "measure"
-    assert cli.main(["calibrate", "laser", str(tmp_path / "ds"), "-o", str(cal_dir)]) == 0
-    cal_json = cal_dir / "laser_calibration.json"
-    assert (
-        cli.main(["measure", str(tmp_path / "ds"), "--calibration", str(cal_json), "-o", str(out)])
-        == 0
-    )
+    cam_json = tmp_path / "camera.json"
+    block = {"ok": True, "image_size": list(camera.image_size), "K": camera.K.tolist()}
+    cam_json.write_text(json.dumps({"camera": {**block, "dist": camera.dist.tolist()}}))
+    ds_arg, laser, out = str(tmp_path / "ds"), tmp_path / "laser.json", tmp_path / "measure"
+    argv = ["calibrate", "laser", ds_arg, "--camera", str(cam_json), "-o", str(laser)]
+    assert cli.main(argv) == 0
+    argv = ["measure", ds_arg, "--camera", str(cam_json), "--laser", str(laser), "-o", str(out)]
+    assert cli.main(argv) == 0
     js = json.loads((out / "measure.json").read_text())
     assert (out / "surface.ply").stat().st_size > 0 and (out / "measure.png").exists()
-    by_id = {p["feature"]: p for p in js["plateaus"] if "groove" in p["feature"]}
-    for p in by_id.values():
-        assert (
-            abs(p["err_relative_mm"]) <= p["tol_mm"]
-            and abs(p["err_triangulated_mm"]) <= (p["tol_mm"])
-        ), p
+    tol_by_frame = {(p["frame"], p["feature"]): p["tol_mm"] for p in js["plateaus"]}
+    score = json.loads((out / "measure.score.json").read_text())
+    grooves = [p for p in score["plateaus"] if "groove" in p["feature"]]
+    assert grooves
+    for p in grooves:
+        t = tol_by_frame[(p["frame"], p["feature"])]
+        assert abs(p["err_relative_mm"]) <= t and abs(p["err_triangulated_mm"]) <= t, p

@@ -372,7 +372,7 @@ def frame_profile(
     v = entry["v"]
     cols = np.nonzero(np.isfinite(v))[0]
     fr = entry["frame"]
-    pose = fr.get("probe_pose") or {}
+    pose = fr.get("stage") or {}  # the commanded stage position (frames.json)
     if len(cols) < MIN_SEGMENT_COLUMNS:
         return None
     p = G.triangulate_bore(entry["view"], np.stack([cols.astype(float), v[cols]], 1))

@@ -965,9 +965,9 @@ def calibrate_laser_dataset(
 
 @dataclass
 class DepthScore:
-    """One plateau measured by both methods and scored against the CAD feature table.
+    """One plateau measured by both methods, next to the depth of its feature as drawn.
 
-    ``feature`` is the features.json id (``bore`` on the smooth wall); ``truth_mm`` its
+    ``feature`` is the features.json id (``bore`` on the smooth wall); ``nominal_mm`` its
     depth; ``sigma_h_mm`` the noise floor of this plateau (:func:`depth_sigma_mm` with the
     plateau's own σ_v, Z and L); ``tol_mm = DEPTH_TOL_SIGMAS·σ_h + DEPTH_MODEL_FLOOR_MM``.
     """
@@ -976,18 +976,18 @@ class DepthScore:
     feature: str
     section: int | None
     plateau: PlateauDepth
-    truth_mm: float
+    nominal_mm: float
     sigma_v_px: float
     sigma_h_mm: float
     tol_mm: float
 
     @property
-    def err_relative_mm(self) -> float:
-        return self.plateau.relative_mm - self.truth_mm
+    def dev_relative_mm(self) -> float:
+        return self.plateau.relative_mm - self.nominal_mm
 
     @property
-    def err_triangulated_mm(self) -> float:
-        return self.plateau.triangulated_mm - self.truth_mm
+    def dev_triangulated_mm(self) -> float:
+        return self.plateau.triangulated_mm - self.nominal_mm
 
     def to_dict(self) -> dict[str, Any]:
         p = self.plateau
@@ -1002,9 +1002,9 @@ class DepthScore:
             "arc_mm": p.arc_mm,
             "relative_mm": p.relative_mm,
             "triangulated_mm": p.triangulated_mm,
-            "truth_mm": self.truth_mm,
-            "err_relative_mm": self.err_relative_mm,
-            "err_triangulated_mm": self.err_triangulated_mm,
+            "nominal_mm": self.nominal_mm,
+            "dev_relative_mm": self.dev_relative_mm,
+            "dev_triangulated_mm": self.dev_triangulated_mm,
             "sigma_v_px": self.sigma_v_px,
             "sigma_h_mm": self.sigma_h_mm,
             "tol_mm": self.tol_mm,

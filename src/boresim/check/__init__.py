@@ -27,9 +27,12 @@ import math
 from collections.abc import Callable, Iterable, Mapping
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from boresim.check.thresholds import THRESHOLDS
+
+if TYPE_CHECKING:
+    from boresim.dataset import Dataset
 
 log = logging.getLogger(__name__)
 
@@ -102,6 +105,8 @@ class CheckReport:
 
     root: Path
     frames: list[FrameCheck] = field(default_factory=list)
+    #: False when the dataset has no ``truth/`` (a real rig's, or deleted): files only
+    has_truth: bool = True
 
     @property
     def ok(self) -> bool:
@@ -156,6 +161,8 @@ class CheckReport:
         """One line: frames checked per kind, the verdict and the first failure."""
         n = {k: len(self.of_kind(k)) for k in self.kinds()}
         parts = ", ".join(f"{v} {k}" for k, v in n.items())
+        if not self.has_truth:
+            parts += "; no truth/: files only"
         fails = self.failures
         if not fails:
             return f"check: ok ({parts})"
@@ -166,6 +173,7 @@ class CheckReport:
         return {
             "dataset": str(self.root),
             "ok": self.ok,
+            "truth": self.has_truth,
             "frames": [
                 {
                     "id": f.frame_id,
@@ -196,19 +204,19 @@ def check_dataset(root: str | Path, progress: Progress | None = None) -> CheckRe
     """Check every frame of the dataset in ``root`` (see the module docstring).
 
     Raises :class:`boresim.dataset.DatasetError` when ``root`` is not a dataset at all; a
-    damaged frame is a problem of that frame, and the check goes on with the others.
+    damaged frame (its frames.json entry included) is a problem of that frame, and the
+    check goes on with the others. A dataset without ``truth/`` gets the file checks only.
     """
     from boresim.check import files
     from boresim.check.corners import check_checkerboard
     from boresim.check.fringe import check_fringe_sets, set_key
     from boresim.check.lightplane import check_light_plane
     from boresim.check.stripe import check_stripe
-    from boresim.dataset import open_dataset
     from boresim.evaluate.truth import has_truth, open_truth
 
-    ds = open_dataset(root)
+    ds = _open(Path(root))
     truth_set = open_truth(root) if has_truth(root) else None
-    report = CheckReport(Path(root))
+    report = CheckReport(Path(root), has_truth=truth_set is not None)
     per_frame: dict[str, Callable[[files.Loaded, FrameCheck], None]] = {
         "checkerboard": check_checkerboard,
         "stripe": check_stripe,
@@ -235,7 +243,9 @@ def check_dataset(root: str | Path, progress: Progress | None = None) -> CheckRe
         loaded = files.load_frame(ds, truth_set, frame, fc)
         if loaded is not None:
             fn = per_frame.get(fc.kind)
-            if fc.kind == "fringe":
+            if fc.kind == "fringe" and truth_set is None:
+                fc.note = fc.note or "no truth: files only"
+            elif fc.kind == "fringe":
                 key = set_key(loaded.frame, fc)
                 if key is not None:
                     if pose and pose[-1][2][0] != key[0]:
@@ -250,6 +260,35 @@ def check_dataset(root: str | Path, progress: Progress | None = None) -> CheckRe
     if pose:
         flush()
     return report
+
+
+def _open(root: Path) -> Dataset:
+    """The dataset at ``root``. Where only frames.json's entries are malformed (an entry not
+    an object, without id or file, a duplicate id), which :func:`~boresim.dataset.open_dataset`
+    refuses, the dataset is opened with the entries as they are: the check names each bad
+    entry as a problem of its frame and checks the others."""
+    import json
+
+    from boresim.dataset import DATASET_SCHEMA_VERSION, Dataset, DatasetError, open_dataset
+
+    try:
+        return open_dataset(root)
+    except DatasetError as err:
+        try:
+            data = json.loads((root / "frames.json").read_text())
+            header = json.loads((root / "dataset.json").read_text())
+            rig = json.loads((root / "rig.json").read_text())
+        except (OSError, ValueError):
+            raise err from None
+        frames = data.get("frames") if isinstance(data, dict) else data
+        if not (
+            isinstance(frames, list)
+            and isinstance(header, dict)
+            and isinstance(rig, dict)
+            and header.get("schema_version") == DATASET_SCHEMA_VERSION
+        ):
+            raise
+        return Dataset(root, header, rig, frames)
 
 
 def guarded(check: Callable[[], None], frames: list[FrameCheck]) -> None:

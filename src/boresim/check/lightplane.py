@@ -9,8 +9,13 @@ the truth says the sheet crosses each row.
   unfound (``dots_unfound``).
 - Crossings: in the truth crossing's column, the peak above the face level within
   :data:`CROSSING_ROWS` rows of the truth must exceed 6 noise std (the face's MAD).
-  Crossings on a dot (within its radius, measured from the image, + 1.5 px) are dim by
-  design, and skipped.
+  Crossings on a dot (within its radius, measured from the image, + :data:`DOT_CLEAR_PX`)
+  are dim by design, and skipped. The face level and its noise come from the column's
+  pixels :data:`FACE_ROWS` rows either side of the crossing that are on the lit face: not on
+  a dot (the row's dots lie along the same image line as its crossing, so a crossing
+  between two dots has them in its face rows) and inside the camera mask; where fewer than
+  :data:`MIN_FACE_PIXELS` are left, the band widens to :data:`FACE_ROWS_WIDE`, and a
+  crossing with still fewer counts as dark.
 """
 
 from __future__ import annotations
@@ -34,6 +39,15 @@ DOT_WINDOW = 0.35
 DOT_CORE = 0.5
 #: Rows around a truth crossing searched for the sheet's light.
 CROSSING_ROWS = 3
+#: Clearance (px) beyond a dot's measured radius: a crossing closer to a dot centre is on
+#: the dot; a face pixel closer is not face.
+DOT_CLEAR_PX = 1.5
+#: Rows (first, last) either side of a crossing whose pixels give the face level and noise.
+FACE_ROWS = (7, 12)
+#: The band when fewer than :data:`MIN_FACE_PIXELS` are left in :data:`FACE_ROWS`.
+FACE_ROWS_WIDE = (7, 24)
+#: Face pixels needed for a median and MAD to stand for the face's level and noise.
+MIN_FACE_PIXELS = 6
 
 
 def _dot_centroid(
@@ -99,8 +113,25 @@ def check_light_plane(ld: Loaded, fc: FrameCheck) -> None:
     fin = np.asarray(np.isfinite(cross).all(1))
     dot_r = math.sqrt(float(np.median(areas)) / math.pi) if areas else rad
     for k in np.nonzero(fin)[0].tolist():
-        if np.nanmin(np.linalg.norm(pts[k] - cross[k], axis=-1)) < dot_r + 1.5:
+        if np.nanmin(np.linalg.norm(pts[k] - cross[k], axis=-1)) < dot_r + DOT_CLEAR_PX:
             fin[k] = False
+    dots = pts.reshape(-1, 2)
+    dots = dots[np.isfinite(dots).all(1)]
+    mask = t.get("mask")
+    seen = np.asarray(mask, bool) if mask is not None and mask.shape == img.shape else None
+
+    def face_pixels(ui: int, vi: int, band: tuple[int, int]) -> NDArray[np.float64]:
+        """Column ``ui``'s face pixels ``band`` rows either side of row ``vi``."""
+        a, b = band
+        rows = vi + np.r_[-b : -a + 1, a : b + 1]
+        rows = rows[(rows >= 0) & (rows < h)]
+        if len(dots):
+            near = np.hypot(dots[:, 0] - ui, dots[:, 1] - rows[:, None]).min(1)
+            rows = rows[near >= dot_r + DOT_CLEAR_PX]
+        if seen is not None:
+            rows = rows[seen[rows, ui]]
+        return np.asarray(img[rows, ui], dtype=np.float64)
+
     dark = 0
     for u, v in cross[fin]:
         ui, vi = round(u), round(v)
@@ -109,8 +140,10 @@ def check_light_plane(ld: Loaded, fc: FrameCheck) -> None:
             continue
         col = img[:, ui]
         lo, hi = max(0, vi - CROSSING_ROWS), min(h, vi + CROSSING_ROWS + 1)
-        face_rows = np.r_[col[max(0, vi - 12) : max(0, vi - 6)], col[vi + 7 : vi + 13]]
-        if len(face_rows) < 3:
+        face_rows = face_pixels(ui, vi, FACE_ROWS)
+        if len(face_rows) < MIN_FACE_PIXELS:
+            face_rows = face_pixels(ui, vi, FACE_ROWS_WIDE)
+        if len(face_rows) < MIN_FACE_PIXELS:
             dark += 1
             continue
         face = float(np.median(face_rows))

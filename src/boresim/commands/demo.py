@@ -8,6 +8,11 @@ import argparse
 def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--out", default="out/demo", help="output directory (default out/demo)")
     p.add_argument("--fast", action="store_true", help="small images and fewer frames")
+    p.add_argument(
+        "--ideal",
+        action="store_true",
+        help="the ideal rig (every tolerance zero): the algorithm limit",
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -32,6 +37,6 @@ def run(args: argparse.Namespace) -> int:
             console.print(f"  {n}")
         console.print(f"  [dim]({s.seconds:.1f} s)[/dim]")
 
-    run_demo(args.out, fast=args.fast, on_section=show)
+    run_demo(args.out, fast=args.fast, on_section=show, ideal=args.ideal)
     console.print(f"demo finished in {time.perf_counter() - t0:.1f} s → {args.out}")
     return 0

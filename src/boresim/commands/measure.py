@@ -128,13 +128,13 @@ def run(args: argparse.Namespace) -> int:
     ):
         t.add_column(c)
     for s in scores:
-        er, et = 1e3 * s.err_relative_mm, 1e3 * s.err_triangulated_mm
+        er, et = 1e3 * s.dev_relative_mm, 1e3 * s.dev_triangulated_mm
         t.add_row(
             s.frame + (" (cal)" if s.frame in calibrated else ""),
             s.feature,
             f"{s.plateau.z_mm:.2f}",
             str(s.plateau.n),
-            f"{s.truth_mm:.3f}",
+            f"{s.nominal_mm:.3f}",
             f"{s.plateau.relative_mm:.4f}",
             f"{s.plateau.triangulated_mm:.4f}",
             f"{er:+.1f}",
@@ -165,11 +165,11 @@ def _plot(out: Any, frames: list[Any], scores: list[Any]) -> None:
     import matplotlib.pyplot as plt
 
     fig, ax = plt.subplots(1, 2, figsize=(11, 4))
-    tr = np.array([s.truth_mm for s in scores], float)
+    tr = np.array([s.nominal_mm for s in scores], float)
     tl = np.array([s.tol_mm for s in scores], float)
     for key, lab, dx in (
-        ("err_relative_mm", "relative", -0.04),
-        ("err_triangulated_mm", "tri", 0.04),
+        ("dev_relative_mm", "relative", -0.04),
+        ("dev_triangulated_mm", "tri", 0.04),
     ):
         e = np.array([getattr(s, key) for s in scores], float)
         ax[0].plot(tr + dx, 1e3 * e, "o", ms=3, label=lab)
