@@ -76,6 +76,12 @@ def _five_coefficients(v: Any) -> Any:
     return v
 
 
+def _per_item(field: str, values: list[Any] | None, n: int, what: str) -> None:
+    """An as-built list must have one value per item (a SceneError naming the field)."""
+    if values is not None and len(values) != n:
+        raise field_error(field, values, f"needs {n} values, one per {what} (got {len(values)})")
+
+
 class Model(BaseModel):
     """Base of all scene models: unknown keys are errors; assignment is re-validated."""
 
@@ -141,6 +147,7 @@ class SteppedGroove(Model):
 
     @model_validator(mode="after")
     def _fits(self) -> SteppedGroove:
+        _per_item("step_depth_errors_mm", self.step_depth_errors_mm, self.n_steps, "step")
         if self.orientation == "ring" and self.footprint_mm > self.length_mm + 1e-9:
             raise field_error(
                 "length_mm",
@@ -187,6 +194,7 @@ class GrooveArray(Model):
 
     @model_validator(mode="after")
     def _fits(self) -> GrooveArray:
+        _per_item("depth_errors_mm", self.depth_errors_mm, self.count, "groove")
         if self.pitch_mm <= self.width_mm and self.count > 1:
             raise field_error(
                 "pitch_mm",
@@ -697,6 +705,7 @@ class StepTarget(Model):
 
     @model_validator(mode="after")
     def _fits(self) -> StepTarget:
+        _per_item("step_height_errors_mm", self.step_height_errors_mm, self.n_steps, "step")
         span = (self.n_points - 1) * self.point_spacing_mm + self.point_diameter_mm
         if span > self.width_mm:
             raise field_error(
@@ -745,6 +754,12 @@ class ProbeScan(Model):
     #: as-built stage error (z mm, roll °) of each expanded station (count × rolls, in
     #: order); None: drawn from the tolerances.
     stage_errors: list[Vec2] | None = None
+
+    @model_validator(mode="after")
+    def _errors(self) -> ProbeScan:
+        n = self.count * len(self.rolls_deg)
+        _per_item("stage_errors", self.stage_errors, n, "station (count × rolls)")
+        return self
 
 
 class Trajectory(Model):

@@ -176,3 +176,34 @@ def test_calibrate_projector_command(
     assert len(pts) > 1000
     assert np.sqrt(np.mean(plane.distance(pts) ** 2)) < 0.5  # mm, estimated calibration
     assert "distance to the true plane" in capsys.readouterr().out
+
+
+def test_projector_results_are_the_same_without_truth(dataset: Path, tmp_path: Path) -> None:
+    """``calibrate projector`` and ``reconstruct`` read only what the rig records: with
+    ``truth/`` deleted they write the same bytes (and no score)."""
+    import contextlib
+    import io
+    import shutil
+
+    from boresim.cli import main
+
+    ds = tmp_path / "ds"
+    shutil.copytree(dataset, ds)
+
+    def chain() -> dict[str, bytes]:
+        out = tmp_path / "out"
+        shutil.rmtree(out, ignore_errors=True)
+        out.mkdir()
+        with contextlib.redirect_stdout(io.StringIO()):
+            assert main(["calibrate", "projector", str(ds), "-o", str(out / "p.json")]) == 0
+            argv = ["reconstruct", str(ds), "--calibration", str(out / "p.json")]
+            assert main([*argv, "-o", str(out / "c.ply"), "--pose", "1"]) == 0
+        return {p.name: p.read_bytes() for p in out.iterdir()}
+
+    with_truth = chain()
+    assert "p.score.json" in with_truth
+    shutil.rmtree(ds / "truth")
+    without = chain()
+    assert set(without) == set(with_truth) - {"p.score.json"}
+    for name, data in without.items():
+        assert data == with_truth[name], name

@@ -1,4 +1,9 @@
-"""`boresim render SCENE.toml -o DIR [--set ...]`: render a dataset (images + truth)."""
+"""`boresim render SCENE.toml -o DIR [--set ...] [--ideal]`: render a dataset.
+
+The rig is rendered as built (docs/rig.md): the scene's tolerances draw its deviations
+from the nominal rig with the scene seed; ``--ideal`` zeroes them. The dataset holds what
+the rig records (images, frames.json, the nominal rig.json) and, apart, ``truth/``.
+"""
 
 from __future__ import annotations
 
@@ -17,6 +22,11 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="do not build CAD geometry (checkerboards use built-in exact meshes)",
     )
     p.add_argument(
+        "--ideal",
+        action="store_true",
+        help="the ideal rig: every tolerance zero, as built = nominal (the algorithm limit)",
+    )
+    p.add_argument(
         "--no-check",
         action="store_true",
         help="skip `boresim check` on the finished dataset (truth against image)",
@@ -29,6 +39,10 @@ def run(args: argparse.Namespace) -> int:
     from boresim.scene import load_scene
 
     scene = load_scene(args.scene, args.overrides)
+    if args.ideal:
+        from boresim.scene import Tolerances
+
+        scene = scene.model_copy(update={"tolerances": Tolerances.ideal()})
     geometry = None
     needs_geometry = scene.part is not None or scene.projector is not None
     if needs_geometry and not args.no_geometry:
