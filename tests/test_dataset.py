@@ -107,7 +107,7 @@ def test_a_schema_1_dataset_is_refused_with_a_reason(tmp_path: Path) -> None:
         ("frames.json", {"frames": []}),
     ):
         (tmp_path / name).write_text(json.dumps(obj))
-    with pytest.raises(DatasetError, match="schema-1 dataset.*render it again"):
+    with pytest.raises(DatasetError, match=r"schema-1 dataset.*render it again"):
         open_dataset(tmp_path)
 
 
@@ -116,7 +116,7 @@ def test_bad_frames_json_is_a_dataset_error(tmp_path: Path) -> None:
     for bad in ({"frames": [1, 2, 3]}, {"frames": [{"id": "a", "file": "x"}] * 2}, "[[["):
         text = bad if isinstance(bad, str) else json.dumps(bad)
         (tmp_path / "frames.json").write_text(text)
-        with pytest.raises(DatasetError, match="frames.json"):
+        with pytest.raises(DatasetError, match=r"frames\.json"):
             open_dataset(tmp_path)
 
 

@@ -71,8 +71,9 @@ def as_built(scene: Scene) -> Scene:
         d["target"].setdefault("step_height_errors_mm", e)
     traj = d.get("trajectory") or {}
     poses = traj.get("probe_poses", [])
-    ez, er = draw(tol.station_z_mm, len(poses), "stage.z"), draw(
-        tol.station_roll_deg, len(poses), "stage.roll"
+    ez, er = (
+        draw(tol.station_z_mm, len(poses), "stage.z"),
+        draw(tol.station_roll_deg, len(poses), "stage.roll"),
     )
     for k, pose in enumerate(poses):
         pose.setdefault("stage_error", [ez[k], er[k]])

@@ -17,8 +17,9 @@ import pytest
 from boresim.calib import fringe as F
 from boresim.calib import projector as PJ
 from boresim.calib.observations import board_points
-from .conftest import draw_checkerboard, make_writer
 from boresim.transforms import apply, euler_xyz_deg, rotvec
+
+from .conftest import draw_checkerboard, make_writer
 
 CAM, PROJ, T_CP = PJ.seed2_rig(4)
 BOARD = (8, 6)

@@ -11,9 +11,9 @@ import pytest
 
 from boresim.calib import calibrate_camera, evaluate
 from boresim.calib.io import load_observations
+from boresim.evaluate.truth import open_truth
 from boresim.render.checkerboard import CheckerboardSource
 from boresim.render.pipeline import render_dataset
-from boresim.evaluate.truth import open_truth
 from boresim.scene import Tolerances, load_scene, with_image_scale
 
 SCENES = Path(__file__).resolve().parents[2] / "scenes"

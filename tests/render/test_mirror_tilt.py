@@ -63,7 +63,7 @@ def cylinder_scene(tilt_deg: float, stations: list[tuple[float, float]]) -> Scen
     d["trajectory"] = {"probe_poses": [{"z_mm": z, "roll_deg": r} for z, r in stations]}
     # no other deviation: the tilt is the one error this test follows (as-built, unknown
     # to the rig, whose nominal probe has none)
-    d["tolerances"] = {k: 0.0 for k in d["tolerances"]}
+    d["tolerances"] = dict.fromkeys(d["tolerances"], 0.0)
     return scene_from_dict(d)
 
 

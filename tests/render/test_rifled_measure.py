@@ -46,7 +46,7 @@ def small_rifled_scene() -> Scene:
     d["trajectory"] = {
         "probe_scan": {"z_start_mm": 5.0, "z_step_mm": 10.0, "count": 3, "rolls_deg": [0.0, 90.0]}
     }
-    d["tolerances"] = {k: 0.0 for k in d["tolerances"]}
+    d["tolerances"] = dict.fromkeys(d["tolerances"], 0.0)
     return scene_from_dict(d)
 
 

@@ -14,8 +14,8 @@ import numpy as np
 from boresim.calib import groove as G
 from boresim.calib import laser_tolerances as tol
 from boresim.dataset import open_dataset
-from boresim.render.pipeline import render_dataset
 from boresim.evaluate.truth import open_truth
+from boresim.render.pipeline import render_dataset
 from boresim.scene import Scene, load_scene, scene_from_dict, scene_to_dict, with_image_scale
 
 PRESET = Path(__file__).resolve().parents[2] / "scenes" / "seed1_cylinder.toml"
@@ -34,7 +34,7 @@ def small_cylinder_scene(stations: list[tuple[float, float]], spp: int = 16) -> 
     d["laser"].update(thickness_mm=0.4, power_mw=2.5)
     d["render"].update(spp=spp)
     d["trajectory"] = {"probe_poses": [{"z_mm": z, "roll_deg": r} for z, r in stations]}
-    d["tolerances"] = {k: 0.0 for k in d["tolerances"]}
+    d["tolerances"] = dict.fromkeys(d["tolerances"], 0.0)
     return scene_from_dict(d)
 
 

@@ -288,43 +288,6 @@ def step_check(ctx: DemoContext) -> Section:
     )
 
 
-#: The figures the demo's check table shows, per frame kind.
-CHECK_FIGURES = {
-    "checkerboard": ("corner_bias_px", "corner_rms_px"),
-    "stripe": ("truth_dark", "light_untrue", "stripe_bias_px"),
-    "light_plane": ("dot_bias_px", "crossing_dark"),
-}
-
-
-def step_check(ctx: DemoContext) -> Section:
-    """``boresim check`` on every dataset the demo rendered: truth against image."""
-    rows = []
-    for name, rep in ctx.results.get("checks", {}).items():
-        for kind in rep.kinds():
-            figs = [f"{fig} {rep.worst(kind, fig):.4g}" for fig in CHECK_FIGURES.get(kind, ())]
-            rows.append(
-                [
-                    name,
-                    kind,
-                    str(len(rep.of_kind(kind))),
-                    ", ".join(figs),
-                    "ok" if all(f.ok for f in rep.of_kind(kind)) else "FAILED",
-                ]
-            )
-    notes = [
-        f"{name}: {line}"
-        for name, rep in ctx.results.get("checks", {}).items()
-        for line in rep.failures[:5]
-    ]
-    notes.append("worst frame of each figure; thresholds in docs/check.md")
-    return Section(
-        "Truth against image (boresim check)",
-        ["dataset", "kind", "frames", "worst figures", "verdict"],
-        rows,
-        notes,
-    )
-
-
 def step_camera(ctx: DemoContext) -> Section:
     """Seed 1 §4.1: calibrate on 14 of the 15 board poses, check on the 15th
     (``boresim calibrate camera``)."""
@@ -497,10 +460,12 @@ def step_grooves(ctx: DemoContext) -> Section:
         f"±{1e3 * tol:g} µm",
     ]
     if er:
+        rms_r = 1e3 * float(np.sqrt(np.mean(np.square(er))))
+        rms_t = 1e3 * float(np.sqrt(np.mean(np.square(et))))
         notes.append(
-            f"RMS error against the as-built depth: relative {1e3 * float(np.sqrt(np.mean(np.square(er)))):.1f} µm, "
-            f"triangulated {1e3 * float(np.sqrt(np.mean(np.square(et)))):.1f} µm (through the "
-            "calibrated plane and the probe as drawn at the commanded stations)"
+            f"RMS error against the as-built depth: relative {rms_r:.1f} µm, triangulated "
+            f"{rms_t:.1f} µm (through the calibrated plane and the probe as drawn at the "
+            "commanded stations)"
         )
     return Section(
         title,

@@ -917,7 +917,7 @@ def views_from_dataset(
     Returns (view, info) pairs; ``info`` has ``frame`` and ``dots`` (the detector's result,
     falsy with a reason when the dots were not found; such a view has no rows).
     """
-    from boresim.calib.dots import find_step_target_dots
+    from boresim.calib.dots import DotResult, find_step_target_dots
     from boresim.calib.stripe import StripeCentres, extract_stripe, noise_floor_dn
     from boresim.geometry.targets import step_target_points
 
@@ -932,8 +932,9 @@ def views_from_dataset(
         dots = find_step_target_dots(
             img, obj, camera, noise, dot_diameter_mm=design.point_diameter_mm
         )
-        rows_obj = list(obj) if dots else []
-        rows_img = list(dots.points_px) if dots else []
+        found = dots if isinstance(dots, DotResult) else None
+        rows_obj = list(obj) if found is not None else []
+        rows_img = list(found.points_px) if found is not None else []
         res = extract_stripe(img, method, scan="cols", noise_dn=noise)
         stripe = (
             res.points_px(good_only=True) if isinstance(res, StripeCentres) else np.zeros((0, 2))

@@ -949,7 +949,8 @@ def centre_errors(result: StripeCentres, truth: Any) -> Array:
     return out
 
 
-def noise_floor_dn(img: NDArray[Any], noise_model: dict[str, Any], exposure_s: float = 0.01
+def noise_floor_dn(
+    img: NDArray[Any], noise_model: dict[str, Any], exposure_s: float = 0.01
 ) -> float:
     """Image noise std (DN) for the stripe detector: the robust estimate from the image,
     floored at the sensor's dark noise ``K·√(σ_read² + dark·t)`` when the camera's noise

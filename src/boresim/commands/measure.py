@@ -176,9 +176,7 @@ def _plot(out: Any, frames: list[Any], scores: list[Any]) -> None:
     order = np.argsort(tr)
     ax[0].plot(tr[order], 1e3 * tl[order], "k:", lw=0.8, label="± noise tolerance")
     ax[0].plot(tr[order], -1e3 * tl[order], "k:", lw=0.8)
-    ax[0].set(
-        xlabel="nominal depth (mm)", ylabel="deviation (µm)", title="depths vs the drawing"
-    )
+    ax[0].set(xlabel="nominal depth (mm)", ylabel="deviation (µm)", title="depths vs the drawing")
     ax[0].legend(fontsize=7)
     if frames:
         f = max(

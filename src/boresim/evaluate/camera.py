@@ -30,13 +30,12 @@ def result_evaluations(payload: dict[str, Any], truth: Truth) -> dict[str, Evalu
         if not d.get("ok") or "observations" not in d:
             continue
         res = CalibrationResult.from_dict(d)
-        poses = []
-        for v in res.observations.view_ids:
-            meta = truth.frames.get(v, {})
-            if "T_cam_target" not in meta:
-                poses = None
-                break
-            poses.append(np.asarray(meta["T_cam_target"], np.float64))
+        metas = [truth.frames.get(v, {}) for v in res.observations.view_ids]
+        poses = (
+            [np.asarray(meta["T_cam_target"], np.float64) for meta in metas]
+            if all("T_cam_target" in meta for meta in metas)
+            else None
+        )
         out[m] = evaluate(cam, res, holdout=holdout, truth_poses=poses)
     return out
 

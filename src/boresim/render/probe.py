@@ -207,7 +207,8 @@ def T_bore_probe(pose: ProbePose) -> Array:
 
     Translate to ``z_mm`` on the axis, roll ``roll_deg`` about it, then the decentring
     ``offset_mm`` (x, y in the rolled frame) and the tilt ``tilt_deg`` (about the rolled x
-    then y axes); z and roll include the pose's ``stage_error``: ``T = Trans(offset_x, offset_y, z) · Rz(roll) · Ry(tilt_y) · Rx(tilt_x)``.
+    then y axes); z and roll include the pose's ``stage_error``:
+    ``T = Trans(offset_x, offset_y, z) · Rz(roll) · Ry(tilt_y) · Rx(tilt_x)``.
     """
     pose = pose.actual()  # the commanded position plus its as-built stage error
     tx, ty = (math.radians(a) for a in pose.tilt_deg)
