@@ -23,6 +23,7 @@ from boresim.scene import (
     CalibrationCylinder,
     Checkerboard,
     GrooveArray,
+    Probe,
     Scene,
     SteppedGroove,
     StepTarget,
@@ -63,6 +64,13 @@ def as_built(scene: Scene) -> Scene:
         for name in ("camera_mirror", "laser_mirror"):
             e = draw(tol.mirror_tilt_deg, 2, f"probe.{name}")
             d["probe"][name].setdefault("tilt_error_deg", e)
+            d["probe"][name].setdefault(
+                "z_error_mm", draw(tol.mirror_z_mm, 1, f"probe.{name}.z")[0]
+            )
+        d["probe"].setdefault("laser_tilt_error_deg", draw(tol.laser_tilt_deg, 2, "probe.laser"))
+        d["probe"].setdefault(
+            "laser_offset_error_mm", draw(tol.laser_offset_mm, 2, "probe.laser.offset")
+        )
     if isinstance(scene.target, Checkerboard):
         e = draw(tol.board_scale_rel, 2, "target.checkerboard")
         d["target"].setdefault("print_scale", [1.0 + e[0], 1.0 + e[1]])
@@ -83,6 +91,17 @@ def as_built(scene: Scene) -> Scene:
         ez, er = draw(tol.station_z_mm, n, "scan.z"), draw(tol.station_roll_deg, n, "scan.roll")
         scan.setdefault("stage_errors", [[a, b] for a, b in zip(ez, er, strict=True)])
     return scene_from_dict(d, "as-built scene")
+
+
+def designed_probe(probe: Probe) -> Probe:
+    """The probe as drawn: every as-built deviation removed."""
+    mirrors = {
+        name: getattr(probe, name).model_copy(update={"tilt_error_deg": None, "z_error_mm": None})
+        for name in ("camera_mirror", "laser_mirror")
+    }
+    return probe.model_copy(
+        update={**mirrors, "laser_tilt_error_deg": None, "laser_offset_error_mm": None}
+    )
 
 
 def nominal_focal_length_mm(scene: Scene) -> float:
@@ -142,7 +161,8 @@ def nominal_rig(scene: Scene) -> dict[str, Any]:
         out["part"] = part
     if "probe" in d:
         for name in ("camera_mirror", "laser_mirror"):
-            _strip(d["probe"][name], "tilt_error_deg")
+            _strip(d["probe"][name], "tilt_error_deg", "z_error_mm")
+        _strip(d["probe"], "laser_tilt_error_deg", "laser_offset_error_mm")
         out["probe"] = d["probe"]
     if "laser" in d:
         out["laser"] = d["laser"]

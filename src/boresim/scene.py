@@ -485,6 +485,14 @@ class Mirror(Model):
     thickness_mm: PosFloat = 3.0
     reflectance: Annotated[float, Field(gt=0, le=1)] = 0.95
     tilt_error_deg: Vec2 | None = None
+    #: as-built shift of the mirror's centre along the axis (mm; None: drawn from
+    #: ``tolerances.mirror_z_mm``).
+    z_error_mm: float | None = None
+
+    @property
+    def z_actual_mm(self) -> float:
+        """The mirror centre's axial position as built."""
+        return self.z_mm + (self.z_error_mm or 0.0)
 
     @property
     def tilt_deg(self) -> tuple[float, float]:
@@ -519,6 +527,11 @@ class Probe(Model):
     )
     laser_z_mm: float = 120.0
     housing: Housing | None = None
+    #: as-built pointing error of the laser module (about the probe x and y axes, °) and
+    #: decentring of its exit (probe x, y, mm); None: drawn from ``tolerances.laser_tilt_deg``
+    #: and ``laser_offset_mm``. The sheet turns with the module.
+    laser_tilt_error_deg: Vec2 | None = None
+    laser_offset_error_mm: Vec2 | None = None
 
     @model_validator(mode="after")
     def _order(self) -> Probe:
@@ -816,6 +829,12 @@ class Tolerances(Model):
     groove_depth_mm: NonNegFloat = 0.005
     #: a mirror glued into the probe, per axis: ±0.1°
     mirror_tilt_deg: NonNegFloat = 0.1
+    #: a mirror's seat along the probe axis (machined mount): ±50 µm
+    mirror_z_mm: NonNegFloat = 0.05
+    #: the laser line module's pointing in its mount, per axis: ±0.1°
+    laser_tilt_deg: NonNegFloat = 0.1
+    #: the laser module's decentring in its bore, per axis: ±50 µm
+    laser_offset_mm: NonNegFloat = 0.05
     #: linear-stage encoder error of a station's axial position: ±10 µm
     station_z_mm: NonNegFloat = 0.01
     #: rotary-stage error of a station's roll: ±0.02°

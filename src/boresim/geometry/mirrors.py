@@ -54,7 +54,7 @@ def mirror_frame(mirror: Mirror, role: MirrorRole) -> Array:
     R_nom = np.column_stack([e_w, e_h, n])
     dy, dx = (math.radians(t) for t in mirror.tilt_deg)
     R_err = rot_y(dy) @ rot_x(dx)
-    return make_T(R_err @ R_nom, (0.0, 0.0, mirror.z_mm))
+    return make_T(R_err @ R_nom, (0.0, 0.0, mirror.z_actual_mm))
 
 
 def mirror_plane(mirror: Mirror, role: MirrorRole) -> tuple[Array, Array]:
@@ -100,7 +100,7 @@ def probe_truth(probe: Probe) -> dict[str, Any]:
         "frame": "probe",
         "camera_mirror": mirror_truth(probe.camera_mirror, "camera"),
         "laser_mirror": mirror_truth(probe.laser_mirror, "laser"),
-        "laser_origin_mm": [0.0, 0.0, probe.laser_z_mm],
+        "laser_origin_mm": [*(probe.laser_offset_error_mm or (0.0, 0.0)), probe.laser_z_mm],
         "laser_direction": [0.0, 0.0, -1.0],
         "camera_origin_mm": [0.0, 0.0, 0.0],
         "camera_direction": [0.0, 0.0, 1.0],

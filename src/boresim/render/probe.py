@@ -74,7 +74,8 @@ def _mirror_frame_fallback(mirror: Mirror, role: MirrorRole) -> Array:
     e_h = np.array([s * math.sin(a), 0.0, math.cos(a)])
     n = np.cross(e_w, e_h)
     dy, dx = (math.radians(t) for t in mirror.tilt_deg)
-    return make_T(rot_y(dy) @ rot_x(dx) @ np.column_stack([e_w, e_h, n]), (0, 0, mirror.z_mm))
+    R = rot_y(dy) @ rot_x(dx) @ np.column_stack([e_w, e_h, n])
+    return make_T(R, (0, 0, mirror.z_actual_mm))
 
 
 def mirror_frame(mirror: Mirror, role: MirrorRole) -> Array:
@@ -187,9 +188,13 @@ def reflect_dirs(d: ArrayLike, normal: ArrayLike) -> Array:
 
 
 def T_probe_laser(probe: Probe) -> Array:
-    """The real laser (projector-like axes, see the module docstring) in the probe frame."""
+    """The real laser (projector-like axes, see the module docstring) in the probe frame,
+    as built: turned by ``laser_tilt_error_deg`` (about the probe x, then y axis) and
+    decentred by ``laser_offset_error_mm``."""
     R = np.column_stack([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])
-    return make_T(R, (0.0, 0.0, probe.laser_z_mm))
+    tx, ty = (math.radians(a) for a in (probe.laser_tilt_error_deg or (0.0, 0.0)))
+    ox, oy = probe.laser_offset_error_mm or (0.0, 0.0)
+    return make_T(rot_y(ty) @ rot_x(tx) @ R, (ox, oy, probe.laser_z_mm))
 
 
 def T_probe_cam_virtual(probe: Probe, T_probe_cam: ArrayLike = T_PROBE_CAM) -> Array:
@@ -269,8 +274,8 @@ def sheet_planes_probe(probe: Probe, laser: Laser, working_distance_mm: float) -
 def central_ray_probe(probe: Probe) -> tuple[Array, Array]:
     """The laser's central ray after the laser mirror: (origin on the mirror, direction)."""
     m = laser_mirror(probe)
-    o = np.array([[0.0, 0.0, probe.laser_z_mm]])
-    d = np.array([[0.0, 0.0, -1.0]])
+    T = T_probe_laser(probe)
+    o, d = T[:3, 3][None], T[:3, 2][None]  # the laser shines along its own +z
     _, p, _ = m.hit(o, d)
     return p[0], reflect_dirs(d, m.normal)[0]
 
@@ -279,7 +284,7 @@ def working_distance_mm(probe: Probe, wall_radius_mm: float) -> float:
     """Path length (mm) from the laser via its mirror to a coaxial wall of that radius."""
     p, d = central_ray_probe(probe)
     t = cylinder_exit(p[None], d[None], wall_radius_mm)[0]
-    return float(probe.laser_z_mm - p[2] + t)
+    return float(np.linalg.norm(T_probe_laser(probe)[:3, 3] - p) + t)
 
 
 # --------------------------------------------------------------------------- tracing

@@ -134,12 +134,9 @@ def posed_target(scene: Scene, index: int) -> Array:
     assert isinstance(t, StepTarget) and scene.probe is not None
     if k >= t.n_steps:
         raise ValueError(f"trajectory.target_poses.{index}.align_row_to_sheet: no row {k}")
-    designed = scene.probe.model_copy(
-        update={
-            name: getattr(scene.probe, name).model_copy(update={"tilt_error_deg": None})
-            for name in ("camera_mirror", "laser_mirror")
-        }
-    )
+    from boresim.rig import designed_probe
+
+    designed = designed_probe(scene.probe)
     p_nom, _ = sheet_plane_cam(scene.model_copy(update={"probe": designed}))
     p_act, _ = sheet_plane_cam(scene)
     n0, n1 = np.asarray(p_nom.n, float), np.asarray(p_act.n, float)

@@ -646,7 +646,7 @@ def _check_probe_in_bore(part: Any, probe: Probe, Tb: Array) -> None:
         "camera": np.zeros(3),
         "camera mirror": P.camera_mirror(probe).point,
         "laser mirror": P.laser_mirror(probe).point,
-        "laser": np.array([0.0, 0.0, probe.laser_z_mm]),
+        "laser": P.T_probe_laser(probe)[:3, 3],
     }
     R = nominal_radius_mm(part)
     for name, p in pts.items():
