@@ -153,10 +153,14 @@ def _true_only_values(scenes: dict[str, Scene]) -> list[float]:
     for sc in scenes.values():
         b = as_built(sc)
         if b.probe is not None:
-            vals += [*b.probe.camera_mirror.tilt_deg, *b.probe.laser_mirror.tilt_deg]
+            for m in (b.probe.camera_mirror, b.probe.laser_mirror):
+                vals += [*m.tilt_deg, m.z_error_mm or 0.0]
+            vals += list(b.probe.laser_tilt_error_deg or ())
+            vals += list(b.probe.laser_offset_error_mm or ())
         t = b.target
         vals += list(getattr(t, "print_scale", None) or ())
         vals += list(getattr(t, "step_height_errors_mm", None) or ())
+        vals += [x for row in getattr(t, "point_errors_mm", None) or [] for x in row]
         for sec in getattr(b.part, "sections", []):
             vals += list(getattr(sec, "step_depth_errors_mm", None) or [])
             vals += list(getattr(sec, "depth_errors_mm", None) or [])

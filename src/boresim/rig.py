@@ -75,8 +75,16 @@ def as_built(scene: Scene) -> Scene:
         e = draw(tol.board_scale_rel, 2, "target.checkerboard")
         d["target"].setdefault("print_scale", [1.0 + e[0], 1.0 + e[1]])
     elif isinstance(scene.target, StepTarget):
-        e = draw(tol.step_height_mm, scene.target.n_steps, "target.step_target")
+        t = scene.target
+        e = draw(tol.step_height_mm, t.n_steps, "target.step_target")
         d["target"].setdefault("step_height_errors_mm", e)
+        e = draw(tol.dot_position_mm, t.n_steps * t.n_points, "target.step_target.dots")
+        rows = [e[k * t.n_points : (k + 1) * t.n_points] for k in range(t.n_steps)]
+        d["target"].setdefault("point_errors_mm", rows)
+    if scene.projector is not None:
+        rot = draw(tol.projector_pose_deg, 3, "projector.pose.rotation")
+        shift = draw(tol.projector_pose_mm, 3, "projector.pose.translation")
+        d["projector"].setdefault("pose_error", {"rotation_deg": rot, "translation_mm": shift})
     traj = d.get("trajectory") or {}
     poses = traj.get("probe_poses", [])
     ez, er = (
@@ -135,6 +143,30 @@ def nominal_camera(scene: Scene) -> dict[str, Any]:
     }
 
 
+def nominal_projector(scene: Scene) -> dict[str, Any]:
+    """rig.json's projector: resolution, patterns, power, the pose as drawn
+    (``T_cam_proj``) and the datasheet optics: the focal length rounded to 3 significant
+    digits, the principal point at the DMD's centre column and its throw-offset row rounded
+    to 10 px, no distortion."""
+    import math
+
+    pj = scene.projector
+    assert pj is not None
+    f = 0.5 * (pj.fx_px + pj.fy_px)
+    f = round(f, 2 - math.floor(math.log10(abs(f))))
+    w, _ = pj.resolution
+    return {
+        "name": pj.name,
+        "resolution": list(pj.resolution),
+        "power_mw": pj.power_mw,
+        "patterns": [p.model_dump(mode="json") for p in pj.patterns],
+        "T_cam_proj": pj.T_cam_proj.model_dump(mode="json", exclude_none=True),
+        "K": [[f, 0.0, (w - 1) / 2.0], [0.0, f, round(pj.cy_px, -1)], [0.0, 0.0, 1.0]],
+        "dist": [0.0] * 5,
+        "nominal": "datasheet focal length and throw offset; the pose as drawn",
+    }
+
+
 def _strip(d: dict[str, Any], *keys: str) -> None:
     for k in keys:
         d.pop(k, None)
@@ -167,11 +199,10 @@ def nominal_rig(scene: Scene) -> dict[str, Any]:
     if "laser" in d:
         out["laser"] = d["laser"]
     if "target" in d:
-        _strip(d["target"], "print_scale", "step_height_errors_mm")
+        _strip(d["target"], "print_scale", "step_height_errors_mm", "point_errors_mm")
         out["target"] = d["target"]
-    if "projector" in d:
-        pj = d["projector"]
-        out["projector"] = {k: pj[k] for k in ("name", "resolution", "power_mw", "patterns")}
+    if scene.projector is not None:
+        out["projector"] = nominal_projector(scene)
     stations = [
         {"index": i, "z_mm": p.z_mm, "roll_deg": p.roll_deg}
         for i, p in enumerate(scene.trajectory.probe_stations())

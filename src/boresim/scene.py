@@ -661,6 +661,10 @@ class Projector(Model):
     T_cam_proj: Pose = Field(
         default_factory=lambda: Pose(rotation_deg=(0.0, -15.0, 0.0), translation_mm=(150, 0, 0))
     )
+    #: as-built error of the mount, applied in the projector frame
+    #: (``T = T_cam_proj · pose_error``); None: drawn from ``tolerances.projector_pose_*``.
+    #: ``T_cam_proj`` is the pose as drawn; ``fx_px`` ... ``dist`` are the as-built optics.
+    pose_error: Pose | None = None
     patterns: list[PatternSet] = Field(
         default_factory=lambda: [PatternSet(kind="trapezoidal"), PatternSet(kind="sinusoidal")]
     )
@@ -669,6 +673,11 @@ class Projector(Model):
         return CameraModel.from_params(
             self.resolution, self.fx_px, self.fy_px, self.cx_px, self.cy_px, 0.0, self.dist
         )
+
+    def pose_matrix(self) -> Array:
+        """``T_cam_proj`` as built (4x4): the drawn pose times the mount error."""
+        T = self.T_cam_proj.matrix()
+        return T @ self.pose_error.matrix() if self.pose_error is not None else T
 
 
 # --------------------------------------------------------------------------- targets
@@ -710,6 +719,9 @@ class StepTarget(Model):
     #: as-built error of each step's height (mm, one per step; None: drawn from
     #: ``tolerances.step_height_mm``). Step k's face is at ``−k·step_height_mm − e_k``.
     step_height_errors_mm: list[float] | None = None
+    #: as-built error of each dot's position along its row (mm, n_steps lists of n_points;
+    #: None: drawn from ``tolerances.dot_position_mm``).
+    point_errors_mm: list[list[float]] | None = None
 
     def step_offsets_mm(self) -> list[float]:
         """Height of each step's face above the first (mm, as built; step 0 is 0)."""
@@ -719,6 +731,9 @@ class StepTarget(Model):
     @model_validator(mode="after")
     def _fits(self) -> StepTarget:
         _per_item("step_height_errors_mm", self.step_height_errors_mm, self.n_steps, "step")
+        _per_item("point_errors_mm", self.point_errors_mm, self.n_steps, "step")
+        for k, row in enumerate(self.point_errors_mm or []):
+            _per_item(f"point_errors_mm.{k}", row, self.n_points, "point")
         span = (self.n_points - 1) * self.point_spacing_mm + self.point_diameter_mm
         if span > self.width_mm:
             raise field_error(
@@ -825,6 +840,8 @@ class Tolerances(Model):
     board_scale_rel: NonNegFloat = 0.002
     #: machined step heights of the 3D step target: ±5 µm
     step_height_mm: NonNegFloat = 0.005
+    #: the step target's dot positions along their rows (drilled / engraved): ±10 µm
+    dot_position_mm: NonNegFloat = 0.01
     #: machined groove and step depths of the calibration cylinder: ±5 µm
     groove_depth_mm: NonNegFloat = 0.005
     #: a mirror glued into the probe, per axis: ±0.1°
@@ -835,6 +852,9 @@ class Tolerances(Model):
     laser_tilt_deg: NonNegFloat = 0.1
     #: the laser module's decentring in its bore, per axis: ±50 µm
     laser_offset_mm: NonNegFloat = 0.05
+    #: the projector's mount, per axis: ±0.2° and ±0.5 mm
+    projector_pose_deg: NonNegFloat = 0.2
+    projector_pose_mm: NonNegFloat = 0.5
     #: linear-stage encoder error of a station's axial position: ±10 µm
     station_z_mm: NonNegFloat = 0.01
     #: rotary-stage error of a station's roll: ±0.02°

@@ -194,10 +194,17 @@ def test_step_target_points(tmp_path):
     )
     for p in pts:
         assert np.linalg.norm(cents - p, axis=1).min() < 1e-3
-    for row in feats["rows"]:
+    from boresim.rig import as_built
+
+    built = as_built(scene).target
+    assert isinstance(built, StepTarget) and built.point_errors_mm is not None
+    for k, row in enumerate(feats["rows"]):
         rp = np.array(row["points_mm"])
         assert np.allclose(rp[:, 2], row["plane"]["point_mm"][2])  # on the step face
-        assert np.allclose(np.diff(rp, axis=0), [t.point_spacing_mm, 0, 0])  # collinear, 4 mm
+        # collinear, 4 mm apart as drilled (±10 µm each)
+        dx = t.point_spacing_mm + np.diff(built.point_errors_mm[k])
+        assert np.allclose(np.diff(rp, axis=0), np.column_stack([dx, 0 * dx, 0 * dx]))
+        assert np.all(np.abs(dx - t.point_spacing_mm) <= 0.02)
     both = trimesh.util.concatenate([meshes["target_light"], dark])
     both.merge_vertices()
     assert both.is_watertight

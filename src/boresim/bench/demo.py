@@ -89,6 +89,8 @@ def _json(path: Path) -> dict[str, Any]:
 
 def step_rig(ctx: DemoContext) -> Section:
     """The as-built rig: what the tolerances drew (none with ``ideal``)."""
+    import numpy as np
+
     from boresim.rig import as_built, nominal_focal_length_mm
 
     cyl = as_built(_scene(ctx, "seed1_cylinder"))
@@ -102,6 +104,15 @@ def step_rig(ctx: DemoContext) -> Section:
         rows.append(
             [f"{name} tilt", "0, 0°", f"{t[0]:+.4f}, {t[1]:+.4f}°", f"±{tol.mirror_tilt_deg}°"]
         )
+    lt, lo = cyl.probe.laser_tilt_error_deg or (0, 0), cyl.probe.laser_offset_error_mm or (0, 0)
+    rows.append(
+        [
+            "laser pointing; decentring",
+            "0°; 0 mm",
+            f"{lt[0]:+.4f}, {lt[1]:+.4f}°; {1e3 * lo[0]:+.0f}, {1e3 * lo[1]:+.0f} µm",
+            f"±{tol.laser_tilt_deg}°; ±{1e3 * tol.laser_offset_mm:g} µm",
+        ]
+    )
     scale = getattr(cb.target, "print_scale", None) or (1.0, 1.0)
     rows.append(
         [
@@ -109,6 +120,15 @@ def step_rig(ctx: DemoContext) -> Section:
             "1, 1",
             f"{scale[0]:.5f}, {scale[1]:.5f}",
             f"±{100 * tol.board_scale_rel:g} %",
+        ]
+    )
+    dots = np.asarray(getattr(lp.target, "point_errors_mm", None) or [[0.0]])
+    rows.append(
+        [
+            "step target dots (worst)",
+            "4 mm apart",
+            f"{1e3 * float(np.abs(dots).max()):.1f} µm",
+            f"±{1e3 * tol.dot_position_mm:g} µm",
         ]
     )
     errs = getattr(lp.target, "step_height_errors_mm", None) or []

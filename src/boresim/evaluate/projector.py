@@ -21,7 +21,7 @@ def true_projector(truth: Truth) -> tuple[CameraModel | None, Any]:
     if not isinstance(pj, dict):
         return None, None
     p = Projector.model_validate(pj)
-    return p.model(), p.T_cam_proj.matrix()
+    return p.model(), p.pose_matrix()
 
 
 def _model(d: dict[str, Any]) -> CameraModel | None:

@@ -85,7 +85,9 @@ def step_target_points(t: StepTarget) -> NDArray[np.float64]:
     """(n_steps, n_points, 3) float64 feature-point centres (mm, target frame)."""
     k, j = np.meshgrid(np.arange(t.n_steps), np.arange(t.n_points), indexing="ij")
     pts = np.zeros((t.n_steps, t.n_points, 3))
-    pts[..., 0] = j * t.point_spacing_mm
+    pts[..., 0] = j * t.point_spacing_mm + np.asarray(
+        t.point_errors_mm or np.zeros((t.n_steps, t.n_points))
+    )
     pts[..., 1] = k * t.step_depth_mm
     pts[..., 2] = -np.asarray(t.step_offsets_mm())[:, None]
     return pts

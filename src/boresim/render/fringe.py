@@ -214,7 +214,7 @@ def fringe_truth(
     p_t = apply(invert(T), np.nan_to_num(p))
     lo, hi = outline[:, :2].min(0), outline[:, :2].max(0)
     ok &= np.all((p_t[:, :2] >= lo) & (p_t[:, :2] <= hi), axis=1)
-    T_cp = proj.T_cam_proj.matrix()
+    T_cp = proj.pose_matrix()
     p_p = apply(invert(T_cp), np.nan_to_num(p))
     uv = proj.model().project(p_p)
     pw, ph = proj.resolution
@@ -355,7 +355,7 @@ def object_truth(
     t = obj.intersect(T, d)
     ok = np.isfinite(t)
     p = np.nan_to_num(t)[:, None] * d
-    T_cp = proj.T_cam_proj.matrix()
+    T_cp = proj.pose_matrix()
     p_p = apply(invert(T_cp), p)
     with np.errstate(invalid="ignore", divide="ignore"):
         uv = proj.model().project(p_p)
@@ -484,7 +484,7 @@ class FringeSource:
                 "fov": grid.fov_deg,
                 "fov_axis": "x",
                 "scale": float(scale),
-                "to_world": mi.ScalarTransform4f((proj.T_cam_proj.matrix() @ flip).tolist()),
+                "to_world": mi.ScalarTransform4f((proj.pose_matrix() @ flip).tolist()),
                 "irradiance": {
                     "type": "bitmap",
                     "bitmap": mi.Bitmap(data[..., None]),
@@ -508,7 +508,7 @@ class FringeSource:
                 "pixelated": self.pixelated,
             },
             "T_cam_target": T.tolist(),
-            "T_cam_proj": proj.T_cam_proj.matrix().tolist(),
+            "T_cam_proj": proj.pose_matrix().tolist(),
             "exposure_s": exposure_s,
             "spp": spp,
             "lit_pixels": int(truth["mask"].sum()),
