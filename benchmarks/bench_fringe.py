@@ -294,7 +294,7 @@ def main() -> None:
             "^--",
             label="trapezoid, camera blur, 1/2 rig (σ in DMD px)",
         )
-        ax.plot([1, 2, 3], [0.04, 0.16, 0.22], "kx", ms=9, label="DESIGN.md §8 anchor")
+        ax.plot([1, 2, 3], [0.04, 0.16, 0.22], "kx", ms=9, label="docs/anchors.md")
         ax.set_xlabel("Gaussian blur σ (DMD px, period 32 px)")
         ax.set_ylabel("RMS error (% of period)")
         ax.grid(True, alpha=0.3)

@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Idempotent set-up: the Debian package libllvm19 (Dr.Jit's CPU back end, DESIGN.md §4),
+# Idempotent set-up: the Debian package libllvm19 (Dr.Jit's CPU back end, docs/rendering.md),
 # a virtual environment in .venv and boresim installed into it with all its extras.
 set -euo pipefail
 cd "$(dirname "$0")/.."

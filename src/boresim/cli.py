@@ -63,6 +63,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         level=logging.WARNING - 10 * min(args.verbose, 2),
         format="%(levelname)s %(name)s: %(message)s",
     )
+    from boresim.dataset import DatasetError
     from boresim.scene import SceneError
 
     mod = importlib.import_module(f"boresim.commands.{args._module}")
@@ -72,6 +73,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"boresim {args.command}: invalid scene\n{err}", file=sys.stderr)
         return 2
     except UsageError as err:
+        print(f"boresim {args.command}: {err}", file=sys.stderr)
+        return 2
+    except DatasetError as err:  # a missing or damaged dataset file, found mid-run
         print(f"boresim {args.command}: {err}", file=sys.stderr)
         return 2
     except StageFailure as err:

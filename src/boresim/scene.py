@@ -551,7 +551,7 @@ class Probe(Model):
 
 
 class Sensor(Model):
-    """EMVA 1288 linear sensor model (DESIGN.md §4)."""
+    """EMVA 1288 linear sensor model (docs/rendering.md)."""
 
     quantum_efficiency: Annotated[float, Field(gt=0, le=1)] = 0.35
     gain_dn_per_e: PosFloat = 0.064
@@ -564,7 +564,7 @@ class Sensor(Model):
 
 
 class Camera(Model):
-    """Pinhole + Brown camera (DESIGN.md §2). Defaults: JAI CM-140 near seed 1 Table 1."""
+    """Pinhole + Brown camera (docs/conventions.md). Defaults: JAI CM-140 near seed 1 Table 1."""
 
     name: str = "JAI CM-140"
     image_size: tuple[Annotated[int, Field(gt=0)], Annotated[int, Field(gt=0)]] = (1392, 1040)
@@ -637,7 +637,7 @@ class Laser(Model):
 
 
 class PatternSet(Model):
-    """One family of projected patterns (seed 2 and DESIGN.md §7)."""
+    """One family of projected patterns (seed 2 and docs/calibration.md)."""
 
     kind: Literal["trapezoidal", "sinusoidal", "gray", "white", "black"]
     axis: Literal["x", "y", "both"] = "both"
@@ -878,7 +878,7 @@ class RenderSettings(Model):
 
 
 class Scene(Model):
-    """Everything a rig has. See DESIGN.md §1–3 and docs/conventions.md."""
+    """Everything a rig has. See docs/conventions.md."""
 
     schema_version: int = SCHEMA_VERSION
     name: str

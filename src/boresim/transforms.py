@@ -105,7 +105,7 @@ def rotation_angle(R_a: ArrayLike, R_b: ArrayLike) -> float:
 def reflection(normal: ArrayLike, point: ArrayLike) -> Array:
     """Householder reflection across the plane through ``point`` with ``normal`` (4x4).
 
-    Used by the method of images (DESIGN.md §4): a reflected camera pose is a valid
+    Used by the method of images (docs/rendering.md): a reflected camera pose is a valid
     sensor transform. Its determinant is -1; it is its own inverse.
     """
     n = np.asarray(normal, dtype=np.float64).reshape(3)

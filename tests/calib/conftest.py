@@ -4,7 +4,7 @@
 pixel is supersampled (ss × ss sub-pixel rays from ``CameraModel.rays``, i.e. the exact
 inverse of the distortion), each ray is intersected with the board plane and the colour of
 the square it hits is averaged (area coverage). :func:`write_checkerboard_dataset` adds
-Gaussian sensor noise, quantises to 12 bits and writes the dataset layout of DESIGN.md §6
+Gaussian sensor noise, quantises to 12 bits and writes the dataset layout of docs/chain.md
 with the analytic truth (projected corners), through ``boresim.dataset.DatasetWriter``.
 """
 

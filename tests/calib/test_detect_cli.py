@@ -1,5 +1,5 @@
 """Images → corners → calibration → CLI, on checkerboards drawn exactly through the true
-camera (tests/calib/conftest.py) and written in the dataset layout of DESIGN.md §6."""
+camera (tests/calib/conftest.py) and written in the dataset layout of docs/chain.md."""
 
 from __future__ import annotations
 

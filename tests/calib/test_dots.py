@@ -5,7 +5,7 @@ radius), rendered in memory by the step-target frame source with the pipeline's 
 seeds and sensor model (≈ 2.5 s; no dataset on disk). The truth pixels score the detector;
 the detector never sees them. Tolerances:
 
-* the refined pixels are those of ``lightplane.detect_dots`` seeded with the *truth* (the
+* the refined pixels are those of ``dots.detect_dots`` seeded with the *truth* (the
   refiner the detector reuses): identical for ≥ 80 % of the dots (89 % here), within
   0.25 px for all (the refiner's window is centred on the rounded seed, and a noise pixel at
   its edge moves the centroid): finding the dots adds no error of its own;
@@ -29,7 +29,7 @@ import pytest
 from numpy.typing import NDArray
 
 from boresim.calib import dots as D
-from boresim.calib.lightplane import detect_dots
+from boresim.calib.dots import detect_dots
 from boresim.camera import CameraModel
 
 PRESET = Path(__file__).resolve().parents[2] / "scenes" / "seed1_lightplane.toml"

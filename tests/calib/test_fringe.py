@@ -1,6 +1,6 @@
 """Fringe decoding against exact truth: patterns, trapezoid ratio, N-step CRLB, unwrapping.
 
-Figures pinned here are DESIGN.md §8 anchors (trapezoid vs blur; N-step phase CRLB).
+Figures pinned here are docs/anchors.md (trapezoid vs blur; N-step phase CRLB).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from boresim.calib import fringe as F
 from boresim.calib import projector as PJ
 
 T = 32.0
-TRAP_BLUR_ANCHOR = {1.0: 0.04, 2.0: 0.16, 3.0: 0.22}  # % of period RMS, DESIGN.md §8
+TRAP_BLUR_ANCHOR = {1.0: 0.04, 2.0: 0.16, 3.0: 0.22}  # % of period RMS, docs/anchors.md
 
 
 def _wrap(e: np.ndarray) -> np.ndarray:

@@ -1,4 +1,4 @@
-"""Groove depth, wear and mirror tilt from stripe displacement (seed 1 §4.3; DESIGN.md §8).
+"""Groove depth, wear and mirror tilt from stripe displacement (seed 1 §4.3; docs/anchors.md).
 
 Synthetic probe (render's conventions): the seed 1 camera sees a 100 mm bore radially through
 the 45° mirror (unfolded distance Z = 80 mm); the sheet leaves the laser mirror at 45°. Stripe

@@ -60,7 +60,7 @@ def test_crlb_constant_from_fisher_information() -> None:
     assert S.crlb_centre_sampled(W_PX, 100.0, 1.0, pixel_integrated=False) == pytest.approx(
         f, rel=1e-3
     )
-    # The pixel-integrated profile (what a sensor records): the DESIGN.md §8 anchor 0.0153,
+    # The pixel-integrated profile (what a sensor records): the docs/anchors.md 0.0153,
     # which is the formula at the widened profile w' = √(w² + 1/12) with peak A·w/w'.
     b = S.crlb_centre_sampled(W_PX, 100.0, 1.0)
     assert b == pytest.approx(0.0153, abs=1e-4)
@@ -154,7 +154,7 @@ def _stats(e: np.ndarray, crlb: float, block: int = 25) -> tuple[float, float, f
 
 
 def test_methods_against_crlb_at_snr_100() -> None:
-    """DESIGN.md §8: Steger ≈ at the bound, centroid 1.7x, 3-point Gauss 2.9x (w = 2 px)."""
+    """docs/anchors.md: Steger ≈ at the bound, centroid 1.7x, 3-point Gauss 2.9x (w = 2 px)."""
     crlb = S.crlb_centre_sampled(W_PX, 100.0, 1.0)
     rng = np.random.default_rng(20240501)
     res = {m: _stats(_noisy_errors(m, 100.0, 8, rng), crlb) for m in ("steger", "gauss_fit")}
@@ -272,7 +272,7 @@ def test_border_flag_and_bias() -> None:
     r = S.extract_stripe(img, "steger")
     assert r and np.all(r.flags[:, 0] & S.NEAR_BORDER) and not np.any(r.good)
     e = np.abs(S.centre_errors(r, truth)[:, 0])
-    assert 0.01 < np.max(e) < 0.12  # biased (DESIGN.md §8: up to 0.08 px), and flagged
+    assert 0.01 < np.max(e) < 0.12  # biased (docs/anchors.md: up to 0.08 px), and flagged
 
 
 def test_saturation_flag() -> None:

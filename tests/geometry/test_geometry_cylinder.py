@@ -1,5 +1,5 @@
 """Calibration cylinder: the exported mesh shows every step and groove where the feature
-table says, with the depth, width and edges it says (DESIGN.md §3, seed 1 §3.1)."""
+table says, with the depth, width and edges it says (docs/geometry.md, seed 1 §3.1)."""
 
 from __future__ import annotations
 

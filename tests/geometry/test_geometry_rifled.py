@@ -1,5 +1,5 @@
 """Rifled bore: groove depth, land/groove widths, twist, wear and defects measured on the
-exported mesh agree with the scene (DESIGN.md §3)."""
+exported mesh agree with the scene (docs/geometry.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""The Mitsuba sensor shoots the rays of the exact camera model (DESIGN.md §2, §4)."""
+"""The Mitsuba sensor shoots the rays of the exact camera model (docs/conventions.md, §4)."""
 
 from __future__ import annotations
 

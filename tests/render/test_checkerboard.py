@@ -1,4 +1,4 @@
-"""Rendered checkerboards agree with the analytic projection of the board (DESIGN.md §5)."""
+"""Rendered checkerboards agree with the analytic projection of the board (docs/rendering.md)."""
 
 from __future__ import annotations
 

@@ -1,5 +1,5 @@
 """A laser-mirror tilt in the scene shows up, on rendered frames, as the depth bias it
-should (DESIGN.md §3: a tilt δ turns the sheet by 2δ).
+should (docs/geometry.md: a tilt δ turns the sheet by 2δ).
 
 A reduced seed 1 calibration cylinder (stepped section 1, two 1 mm and two 2 mm ring
 grooves) is rendered twice: with the nominal probe and with the laser mirror tilted 0.5°

@@ -1,4 +1,4 @@
-"""The render stage on disk: reproducible, resumable, interrupt-safe (DESIGN.md §6)."""
+"""The render stage on disk: reproducible, resumable, interrupt-safe (docs/chain.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Rendered laser stripes vs the analytic centreline (DESIGN.md §5)."""
+"""Rendered laser stripes vs the analytic centreline (docs/rendering.md)."""
 
 from __future__ import annotations
 

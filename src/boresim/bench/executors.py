@@ -6,9 +6,9 @@ on every executor because each task carries its own seed sequence.
 
 - :class:`SerialExecutor`: in this process, one task after another (``--workers 0``; tests,
   debugging).
-- :class:`LocalExecutor`: a ``ProcessPoolExecutor`` with the *spawn* start method (DESIGN.md
-  §4: Mitsuba does not survive fork, and threads sharing it failed), one task (so at most one
-  render) at a time per process; each worker gets ``threads`` Dr.Jit / BLAS threads so
+- :class:`LocalExecutor`: a ``ProcessPoolExecutor`` with the *spawn* start method
+  (docs/rendering.md: Mitsuba does not survive fork, and threads sharing it failed), one
+  task (so at most one render) at a time per process; each worker gets ``threads`` Dr.Jit / BLAS threads so
   ``workers × threads`` does not oversubscribe the cores.
 - :class:`DaskExecutor`: a ``distributed`` client on a scheduler address (more machines) or
   on a :class:`distributed.LocalCluster` of ``n_workers`` (one thread each).

@@ -1,4 +1,4 @@
-"""Calibration from observations (DESIGN.md §7). Never imports ``render`` or mitsuba.
+"""Calibration from observations (docs/calibration.md). Never imports ``render`` or mitsuba.
 
 Camera calibration:
 

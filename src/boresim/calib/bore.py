@@ -2,7 +2,7 @@
 rifling profile (groove depth, land and groove widths, twist), the inner (land) diameter and
 its wear profile along the axis, and defect candidates (pits, scratches, cracks).
 
-Chain (each frame is one probe station × roll; DESIGN.md §7, docs/calibration.md):
+Chain (each frame is one probe station × roll; docs/calibration.md, docs/calibration.md):
 
 1. **Cloud.** Every stripe column is triangulated through the light plane into the bore frame
    (:func:`boresim.calib.groove.triangulate_bore`) → (r, θ, z).
@@ -27,7 +27,7 @@ Chain (each frame is one probe station × roll; DESIGN.md §7, docs/calibration.
    the threshold are clustered along the stripe and across frames; candidates are matched to
    the features.json defects.
 
-Noise (DESIGN.md §8): a point's radius has std ``σ_r = σ_v·Z/(f·cot β)`` (one stripe position,
+Noise (docs/anchors.md): a point's radius has std ``σ_r = σ_v·Z/(f·cot β)`` (one stripe position,
 σ_v the stripe centre's CRLB per column from its own image); a level averaged over L columns
 ``σ_r/√L``; a depth is a difference of two levels. Tolerances are
 ``DEPTH_TOL_SIGMAS·σ + DEPTH_MODEL_FLOOR_MM`` (the floor covers the mesh chord error, 2 µm,
@@ -106,7 +106,7 @@ class FrameProfile:
     is_groove : (N,) bool — level of each point (floor level = True).
     levels_mm : (land, floor) radii of the two-means split (NaN floor: one level).
     edges : list of (θ_rad, z_mm, kind) — kind "lg" (land → groove in +θ) or "gl".
-    sigma_r_mm : per-point radius std σ_r (DESIGN.md §8). col_mm : column spacing on the wall.
+    sigma_r_mm : per-point radius std σ_r (docs/anchors.md). col_mm : column spacing on the wall.
     """
 
     frame_id: str
@@ -281,7 +281,7 @@ def _median(a: Array) -> float:
 
 
 def _sigma_r(entry: dict[str, Any], noise: dict[str, Any], cols: NDArray[np.int64]) -> float:
-    """Per-point radius std (mm): σ_v·Z/(f·cot β) — one stripe position (DESIGN.md §8)."""
+    """Per-point radius std (mm): σ_v·Z/(f·cot β) — one stripe position (docs/anchors.md)."""
     res, view = entry["result"], entry["view"]
     if not res or len(cols) == 0:
         return math.nan

@@ -1,7 +1,7 @@
 """The feature dots of seed 1's step target found in a light-plane image alone (no truth).
 
 :func:`find_step_target_dots` replaces the truth pixels that seeded
-:func:`boresim.calib.lightplane.detect_dots`: a real rig knows the target's design and an
+:func:`detect_dots`: a real rig knows the target's design and an
 approximate camera, nothing about where the dots are. Chain:
 
 1. **Candidates.** The darkness fraction ``f = 1 − I/b`` of a grey closing ``b`` (the
@@ -55,7 +55,6 @@ from numpy.typing import ArrayLike, NDArray
 
 from boresim.calib import laser_tolerances as ltol
 from boresim.calib.failure import Failure
-from boresim.calib.lightplane import detect_dots
 from boresim.camera import CameraModel, undistort_normalized
 from boresim.transforms import apply, make_T
 
@@ -171,6 +170,60 @@ class DotFailure(Failure):
 
 
 # --------------------------------------------------------------------------- candidates
+
+
+def detect_dots(
+    image: ArrayLike, expected_px: ArrayLike, radius_px: float, noise_dn: float = 0.0
+) -> Array:
+    """Blob centroids (px) of dark feature points near their expected pixels.
+
+    The background ``b`` is a grey closing of the image (removes dark spots smaller than the
+    kernel); a pixel's darkness is the *fraction* ``f = 1 − I/b`` of the background it
+    lacks, kept where ``f ≥ DOT_DARK_FRACTION`` and ``b > 3·noise_dn``. Normalising by the
+    local background makes the disc uniform under shading: the absolute darkness ``b − I``
+    pulled centroids 0.3–0.6 px towards the brighter side on treads shaded by the next
+    step's riser (measured on rendered frames). The centroid is ``f``-weighted within
+    ``2·radius_px`` of each expected point (correspondence by proximity: a real rig would
+    use coded marks or a coarse pose).
+
+    Parameters
+    ----------
+    image : (H, W) — digital numbers.
+    expected_px : (N, 2) float64 — approximate pixels of the points.
+    radius_px : disc radius in the image (px).
+    noise_dn : image noise std (DN); darker backgrounds are ignored.
+
+    Returns
+    -------
+    (N, 2) float64 — pixels, (0, 0) = centre of the top-left pixel; NaN where none.
+    """
+    import cv2
+
+    img = np.asarray(image, dtype=np.float32)
+    k = int(2 * math.ceil(2.5 * radius_px) + 1)
+    bg = cv2.morphologyEx(
+        img, cv2.MORPH_CLOSE, cv2.getStructuringElement(cv2.MORPH_ELLIPSE, (k, k))
+    )
+    ok_bg = bg > max(3.0 * float(noise_dn), 1e-6)
+    frac = np.zeros_like(img)
+    np.divide(bg - img, bg, out=frac, where=ok_bg)
+    frac = np.clip(frac, 0.0, 1.0)
+    frac[frac < ltol.DOT_DARK_FRACTION] = 0.0
+    q = np.asarray(expected_px, dtype=np.float64).reshape(-1, 2)
+    out = np.full_like(q, np.nan)
+    h, w = img.shape
+    win = math.ceil(2 * radius_px)
+    yy, xx = np.mgrid[-win : win + 1, -win : win + 1]
+    for i, (u, v) in enumerate(q):
+        if not (np.isfinite(u) and win <= u < w - win and win <= v < h - win):
+            continue
+        u0, v0 = round(u), round(v)
+        patch = frac[v0 - win : v0 + win + 1, u0 - win : u0 + win + 1]
+        s = patch.sum()
+        if s <= 0:
+            continue
+        out[i] = (u0 + (xx * patch).sum() / s, v0 + (yy * patch).sum() / s)
+    return out
 
 
 def _digital_numbers(image: NDArray[Any]) -> bool:

@@ -1,4 +1,4 @@
-"""Fringe projection (seed 2; DESIGN.md §7): patterns, phase decoding, unwrapping, and the
+"""Fringe projection (seed 2; docs/calibration.md): patterns, phase decoding, unwrapping, and the
 camera pixel → projector coordinate correspondence. Pure numpy (scipy only for image
 filters); never imports ``render``.
 
@@ -20,7 +20,7 @@ region (one of six) named by which image is largest and which smallest; the ramp
 ``6·frac`` here, read
 from a table derived from the pattern definition itself, so decoder and patterns cannot
 drift apart. Sinusoid: least squares on ``I_k = a + b·cos(φ − δ_k)``, which attains the
-Cramér–Rao bound ``σ_φ = (σ/b)·√(2/N)`` (DESIGN.md §8).
+Cramér–Rao bound ``σ_φ = (σ/b)·√(2/N)`` (docs/anchors.md).
 
 Unwrapping: Gray code (the truncated code names a cell of ``2^s ≤ T/2`` columns, the phase
 picks the period), temporal multi-period (hierarchical: a period covering the DMD, then

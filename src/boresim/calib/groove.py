@@ -1,7 +1,7 @@
 """Groove depth and bore wear from stripe displacement (seed 1 §4.3, the relative method),
 and full triangulation through the light plane, side by side.
 
-Probe geometry (seed 1 Fig. 1, DESIGN.md §3, :mod:`boresim.render.probe` for the frames):
+Probe geometry (seed 1 Fig. 1, docs/geometry.md, :mod:`boresim.render.probe` for the frames):
 the camera sees the wall radially through its 45° mirror; the laser sheet leaves its 22.5°
 mirror at β = 45° to the axis. A wall that recedes by a depth d moves the sheet's trace along
 the axis by ``d·cot β`` (= d at 45°), which the camera sees as a displacement of the stripe
@@ -17,7 +17,7 @@ column, ``scan="cols"``).
   plane; the point goes to the bore frame through ``T_bore_cam`` (improper: it contains the
   camera-mirror reflection); depth = r − R (:func:`triangulate_bore`).
 
-Noise floor (DESIGN.md §8): a depth is the difference of two stripe positions, each with
+Noise floor (docs/anchors.md): a depth is the difference of two stripe positions, each with
 per-column std σ_v, and ``Δ ≈ f·d·cot β/Z``; so ``σ_h = √2·σ_v·Z/(f·cot β)`` per column and
 ``σ_h/√L`` over L independent columns (:func:`depth_sigma_mm`). A tilt δ of the laser mirror
 in the plane of incidence turns the sheet by 2δ: β' = β ± 2δ, and a relation that assumes β
@@ -58,7 +58,7 @@ class GrooveFailure(Failure):
 def depth_sigma_mm(
     sigma_px: float, Z_mm: float, f_px: float, beta_rad: float = math.pi / 4, n_columns: int = 1
 ) -> float:
-    """DESIGN.md §8: ``σ_h = √2·σ_x·Z/(f·tanθ)/√L`` with tanθ = cot β (θ from the view ray).
+    """docs/anchors.md: ``σ_h = √2·σ_x·Z/(f·tanθ)/√L`` with tanθ = cot β (θ from the view ray).
 
     Parameters
     ----------
@@ -819,7 +819,7 @@ def feature_at(features: dict[str, Any] | None, z_mm: float, theta_rad: float) -
 
 
 def stripe_sigma_px(result: Any, noise_model: dict[str, Any], columns: ArrayLike) -> float:
-    """Per-column std (px) of a stripe centre from its own image: the CRLB (DESIGN.md §8)
+    """Per-column std (px) of a stripe centre from its own image: the CRLB (docs/anchors.md)
     ``σ_v = C·√w·σ_n/A`` with the shot + read noise at the stripe peak,
     ``σ_n² = K·(A + b) + (K·σ_read)²`` (K gain DN/e⁻, A peak above background b, DN).
 
@@ -1018,7 +1018,7 @@ def score_plateaus(
     noise_model: dict[str, Any],
 ) -> list[DepthScore]:
     """Plateau depths of every frame by both methods, matched to features.json, with the
-    noise-derived tolerance of each (DESIGN.md §8)."""
+    noise-derived tolerance of each (docs/anchors.md)."""
     out = []
     for f in frames:
         v = f["v"]

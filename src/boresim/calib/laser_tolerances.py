@@ -13,7 +13,7 @@ import math
 
 # --- stripe centre extraction -------------------------------------------------------------
 #: CRLB constant of the centre of a Gaussian profile in white noise:
-#: σ ≥ C·√w·σ_n/A with C = √(2/√π) (Fisher information of the centre, DESIGN.md §8).
+#: σ ≥ C·√w·σ_n/A with C = √(2/√π) (Fisher information of the centre, docs/anchors.md).
 CRLB_CONSTANT = math.sqrt(2.0 / math.sqrt(math.pi))
 #: Default stripe standard deviation (px) when none is given and none can be estimated.
 DEFAULT_WIDTH_PX = 2.0
@@ -77,7 +77,7 @@ SEGMENT_JUMP_MM = 0.1
 #: Depth–displacement polynomial degree (no constant term). The perspective term makes the
 #: relation d = Z·Δ/(f·cot β − Δ) slightly convex; degree 3 fits 0–4 mm to 0.05 µm (measured).
 DEPTH_FIT_DEGREE = 3
-#: Groove depth tolerance in units of the CRLB-derived σ_h (DESIGN.md §8): a test passes
+#: Groove depth tolerance in units of the CRLB-derived σ_h (docs/anchors.md): a test passes
 #: when |error| ≤ this many σ_h plus the model floor below.
 DEPTH_TOL_SIGMAS = 4.0
 #: Residual modelling floor of the relative method (mm): the depth–displacement relation is

@@ -1,6 +1,6 @@
 """OpenCV ``calibrateCamera`` on the same observations: the peer reference.
 
-OpenCV's model is the same (DESIGN.md §2) except that it has no skew; its standard
+OpenCV's model is the same (docs/conventions.md) except that it has no skew; its standard
 deviations come from ``calibrateCameraExtended`` (σ̂²(JᵀJ)⁻¹ like ours). Its RMS is
 sqrt(mean |r|²) per point, ≈ √2·σ for per-axis noise σ.
 """

@@ -1,4 +1,4 @@
-"""Projector calibration, camera–projector stereo and triangulation (seed 2; DESIGN.md §7).
+"""Projector calibration, camera–projector stereo and triangulation (seed 2; docs/calibration.md).
 
 The projector is calibrated as an inverse camera: the checkerboard corners the camera
 detects are carried into the DMD by the fringe correspondence (:mod:`boresim.calib.fringe`),

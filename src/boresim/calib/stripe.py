@@ -34,7 +34,7 @@ and each row crosses it) or one column (``scan="cols"``). Every method works in 
 Centres whose filter support crosses the image border get the :data:`NEAR_BORDER` flag:
 the image is extended by replicating its edge, which biases the centre there (0.09 px for a
 stripe 3 px from the left edge, up to ~0.4 px in the top and bottom rows of a stripe slanted
-by 23°, measured; DESIGN.md §8 quotes 0.08 px), so callers can drop them (``good``).
+by 23°, measured; docs/anchors.md quotes 0.08 px), so callers can drop them (``good``).
 Smoothing along a curved stripe shifts Steger's centre towards the centre of curvature by
 about κ·(w² + σ_f²)/2 (0.04 px at a radius of 64 px; 1e-3 px at 3000 px, measured).
 """
@@ -174,7 +174,7 @@ StripeExtraction = StripeCentres | StripeFailure
 def crlb_centre_formula(width_px: float, amplitude: float, noise_sigma: float) -> float:
     """Cramér–Rao bound (px) on the centre of a continuous Gaussian profile, one scan line.
 
-    ``σ ≥ C·√w·σ_n/A`` with ``C = √(2/√π) = 1.0623`` (DESIGN.md §8). Derivation: for a
+    ``σ ≥ C·√w·σ_n/A`` with ``C = √(2/√π) = 1.0623`` (docs/anchors.md). Derivation: for a
     profile ``f(x) = A·exp(−(x−μ)²/2w²)`` sampled at unit spacing in white noise σ_n, the
     Fisher information of μ is ``Σ (∂f/∂μ)²/σ_n² ≈ (A²/σ_n²w⁴)·∫x² e^{−x²/w²} dx =
     A²√π/(2w σ_n²)``; A, w and a background are even in x − μ while ∂f/∂μ is odd, so they
@@ -231,7 +231,7 @@ def crlb_centre_sampled(
     noise_sigma : white-noise std (DN).
     pixel_integrated : samples are integrals over unit pixels (what a sensor records) rather
         than point samples. Integration widens the profile to ``√(w² + 1/12)`` and lowers its
-        peak: at w = 2 px, A/σ = 100 the bound is 0.0153 px (DESIGN.md §8) against 0.0150
+        peak: at w = 2 px, A/σ = 100 the bound is 0.0153 px (docs/anchors.md) against 0.0150
         from :func:`crlb_centre_formula`.
     nuisance : amplitude, width and background unknown too (the bound on μ from the
         inverse of the full 4×4 Fisher matrix) rather than known.

@@ -1,6 +1,6 @@
 """Geometry stage: CAD parts, probe optics and targets as STEP + watertight PLY + truth.
 
-``build(scene) -> Geometry`` (DESIGN.md §1, §3). Only this package imports cadquery, and only
+``build(scene) -> Geometry`` (docs/decisions.md, §3). Only this package imports cadquery, and only
 inside :func:`build` (``boresim.geometry.cad``), so importing ``boresim.geometry`` for its
 truth helpers (:func:`mirror_plane`, ``analytic``, ``targets``) stays light.
 

@@ -1,4 +1,4 @@
-"""Probe mirror frames and planes (pure numpy; the renderer reuses these, DESIGN.md §4).
+"""Probe mirror frames and planes (pure numpy; the renderer reuses these, docs/rendering.md).
 
 Probe frame: camera centre at the origin looking along +z; the laser on the axis at
 ``laser_z_mm`` shining along −z; both mirrors centred on the axis and facing +x (seed 1

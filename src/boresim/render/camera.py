@@ -1,4 +1,4 @@
-"""The full camera model inside Mitsuba: a Python-registered sensor (DESIGN.md §2, §4).
+"""The full camera model inside Mitsuba: a Python-registered sensor (docs/conventions.md, §4).
 
 Mitsuba's ``perspective`` sensor has square pixels and no distortion. The ``boresim_camera``
 sensor registered here shoots, for every film sample, the exact ray of
@@ -73,7 +73,7 @@ def _make_class(mi: Any, dr: Any) -> type:
             key = str(props.get("pixel_list", ""))
             self.pixel_list = _pixel_lists.pop(key) if key else None
             # Per-frame values enter the kernel as opaque variables, not literals, so one
-            # compiled kernel serves every frame and pose (DESIGN.md §4, kernel cache).
+            # compiled kernel serves every frame and pose (docs/rendering.md, kernel cache).
             c = _opaque_maker(mi, dr)
             self.c_fx, self.c_fy = c(props.get("fx")), c(props.get("fy"))
             self.c_cx, self.c_cy = c(props.get("cx")), c(props.get("cy"))
@@ -205,7 +205,7 @@ def film_dict(
 ) -> dict[str, Any]:
     """An ``hdrfilm`` with a box filter (a pixel integrates its own area) and float32 data.
 
-    ``hdrfilm`` stores float16 by default, which loses truth (DESIGN.md §4).
+    ``hdrfilm`` stores float16 by default, which loses truth (docs/rendering.md).
     """
     return {
         "type": "hdrfilm",

@@ -13,7 +13,7 @@ diffuse face of reflectance ρ then has radiance ρ·L. The integrator samples t
 (cosine-weighted), which for a constant environment over an unoccluded plane is an exact,
 zero-variance estimator, so the render noise left is the anti-aliasing noise at edges.
 
-Truth is analytic (DESIGN.md §5): object points projected through the true camera model.
+Truth is analytic (docs/rendering.md): object points projected through the true camera model.
 """
 
 from __future__ import annotations

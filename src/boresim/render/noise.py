@@ -1,4 +1,4 @@
-"""EMVA 1288 linear sensor model, applied after rendering (DESIGN.md §4).
+"""EMVA 1288 linear sensor model, applied after rendering (docs/rendering.md).
 
 The renderer gives the noise-free mean number of photons per pixel during the exposure,
 ``μ_p``. The sensor then does, per pixel::

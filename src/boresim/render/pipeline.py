@@ -1,4 +1,4 @@
-"""The render stage: frame sources → sensor model → dataset on disk (DESIGN.md §6).
+"""The render stage: frame sources → sensor model → dataset on disk (docs/chain.md).
 
 :func:`render` picks the sources for a scene (:func:`default_sources`), lists their frame
 specs, skips frames already complete on disk, renders each remaining frame (noise-free
@@ -10,8 +10,9 @@ Seeds: each frame gets a :class:`numpy.random.SeedSequence` from ``scene.seed`` 
 its id, split into the renderer's sampler seed and the sensor-noise generator, so a dataset
 is bit-for-bit reproducible and independent of the order or subset of frames rendered.
 
-Frames are rendered one after another in this process (one render per process, DESIGN.md
-§4); Dr.Jit uses all cores for each frame. A writer thread applies the sensor noise to frame n
+Frames are rendered one after another in this process (one render per process,
+docs/rendering.md); Dr.Jit uses all cores for each frame. A writer thread applies the sensor
+noise to frame n
 and writes it while frame n + 1 renders (Mitsuba runs with the GIL released).
 """
 

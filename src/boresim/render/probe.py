@@ -1,4 +1,5 @@
-"""Mirror-probe optics for the renderer (pure numpy, no mitsuba): DESIGN.md §3–4.
+"""Mirror-probe optics for the renderer (pure numpy, no mitsuba; docs/geometry.md,
+docs/rendering.md).
 
 The probe (seed 1 Fig. 1) has two flat elliptical mirrors. Mitsuba cannot sample the path
 laser → mirror → diffuse wall → mirror → pinhole (two delta ends and specular links), so the
@@ -7,7 +8,7 @@ camera mirror and the laser across the laser mirror, and the wall is rendered di
 those virtual poses. This module holds everything that unfolding needs and a plain ray
 tracer through the real mirror geometry that checks it.
 
-Frames (DESIGN.md §2; the probe frame is fixed by :mod:`boresim.geometry.mirrors`):
+Frames (docs/conventions.md; the probe frame is fixed by :mod:`boresim.geometry.mirrors`):
 
 - ``probe``: camera centre at the origin looking along +z; the camera mirror sends the view
   to +x; the laser on the axis at ``laser_z_mm`` shines along −z.

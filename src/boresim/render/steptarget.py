@@ -1,7 +1,7 @@
 """Light-plane calibration frames (``kind = "light_plane"``): seed 1's 3D step target in
 the mirror probe's view, lit by the laser sheet and a weak uniform light.
 
-Rig choice: the real probe, unfolded (DESIGN.md §4). The target is posed in the *virtual*
+Rig choice: the real probe, unfolded (docs/rendering.md). The target is posed in the *virtual*
 camera frame (the camera reflected in its 45° mirror, the frame the stripe frames'
 ``planes_cam`` live in) where the bore wall would be, and lit by the virtual laser through
 the laser-mirror aperture, so the plane calibrated from these frames is the plane that
@@ -12,7 +12,7 @@ rendered (the target stands in for the wall); the camera-mirror aperture masks t
 Light: the laser is the main emitter (same texture and power as the stripe frames); a
 constant environment of ``lighting.radiance_w_m2_sr`` (default :data:`AMBIENT_W_M2_SR`)
 with ``sampling_weight`` :data:`AMBIENT_SAMPLING_WEIGHT` makes the dark feature points
-visible (DESIGN.md §4: a second emitter at full weight multiplies the stripe's render
+visible (docs/rendering.md: a second emitter at full weight multiplies the stripe's render
 noise). All light is converted to photons at the laser wavelength.
 
 Target mesh (target frame, :func:`boresim.geometry.targets.step_target_layout`): light

@@ -2,7 +2,7 @@
 
 The wall is rendered from the *virtual* camera (the camera reflected across the camera
 mirror), lit only by the *virtual* laser (the laser reflected across the laser mirror), a
-Mitsuba ``projector`` whose texture is the light sheet (DESIGN.md §4: mirrors are unfolded
+Mitsuba ``projector`` whose texture is the light sheet (docs/rendering.md: mirrors are unfolded
 by the method of images; the laser is the only emitter). See docs/rendering.md, "Stripe
 frames", and :mod:`boresim.render.probe` for the frames.
 
@@ -30,7 +30,7 @@ sees, with feature edges on grid lines (radial step walls are exact) and a chord
 bounded by :func:`builtin_mesh_tolerance_mm`; a ``geometry`` with ``meshes["part"]`` (bore frame)
 may be given instead. The wall is diffuse (``albedo``).
 
-Truth (DESIGN.md §5, analytic, never from the render): per image column ``u`` the point
+Truth (docs/rendering.md, analytic, never from the render): per image column ``u`` the point
 where the exact sheet plane meets the exact surface ``r = R + depth(z, θ)`` and projects to
 column ``u`` (``stripe_px``), NaN where the point lies outside the mirror apertures, outside
 the fan, outside the image or in shadow (shadows are tested against the rendered mesh).

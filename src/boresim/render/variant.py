@@ -1,4 +1,4 @@
-"""Choose and set the Mitsuba variant (DESIGN.md §4, "CPU back end").
+"""Choose and set the Mitsuba variant (docs/rendering.md, "CPU back end").
 
 Order of preference: ``cuda_ad_mono`` where a GPU works, ``llvm_ad_mono`` where a probe
 render in a *subprocess* succeeds, else a ``scalar_*`` variant with a logged warning. The
