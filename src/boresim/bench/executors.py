@@ -8,8 +8,8 @@ on every executor because each task carries its own seed sequence.
   debugging).
 - :class:`LocalExecutor`: a ``ProcessPoolExecutor`` with the *spawn* start method
   (docs/rendering.md: Mitsuba does not survive fork, and threads sharing it failed), one
-  task (so at most one render) at a time per process; each worker gets ``threads`` Dr.Jit / BLAS threads so
-  ``workers × threads`` does not oversubscribe the cores.
+  task (so at most one render) at a time per process; each worker gets ``threads`` Dr.Jit /
+  BLAS threads so ``workers × threads`` does not oversubscribe the cores.
 - :class:`DaskExecutor`: a ``distributed`` client on a scheduler address (more machines) or
   on a :class:`distributed.LocalCluster` of ``n_workers`` (one thread each).
 """
