@@ -77,7 +77,13 @@ def test_garbage_does_not_raise() -> None:
     obs = Observations((1392, 1040), [X] * 4, [rng.uniform(0, 1000, (70, 2)) for _ in range(4)])
     for m in ("zhang", "tsai", "opencv", "nonsense"):
         r = calibrate_camera(obs, m)
-        assert isinstance(r.__bool__(), bool)  # a result or a failure, never an exception
+        # random pixels fit no camera: a failure that says why, or (never seen) a result
+        # whose residuals show it is no fit; never an exception, never a finite-looking NaN
+        if r:
+            assert np.isfinite(r.rms_px) and r.rms_px > 50.0, (m, r.rms_px)
+        else:
+            assert r.reason and m in (r.method, "nonsense"), (m, r.reason)
+    assert "unknown method 'nonsense'" in calibrate_camera(obs, "nonsense").reason
 
 
 def test_tsai_fronto_parallel_board() -> None:
@@ -86,5 +92,7 @@ def test_tsai_fronto_parallel_board() -> None:
         SEED1_CAMERA, X, [pose_from_rvec([0, 0, 0], [-18, -12, 100])], 0.0, np.random.default_rng(4)
     )
     r = calibrate_tsai(obs)
-    # an exactly fronto-parallel plane leaves f and tz inseparable (Tsai 1987 §III)
-    assert not r or r.std[1] > 1.0
+    # an exactly fronto-parallel plane leaves f and tz inseparable (Tsai 1987 §III): the
+    # closed form cannot give them, and says so
+    assert not r
+    assert "fronto-parallel" in r.reason, r.reason

@@ -12,7 +12,8 @@ from boresim.render import variant as V
 
 
 def test_chosen_variant_renders(variant):
-    assert V.probe_variant(variant) or variant.startswith("scalar")
+    # whatever was chosen (LLVM, or scalar where LLVM cannot run) must render
+    assert V.probe_variant(variant) is True, variant
 
 
 def test_env_and_scene_overrides(monkeypatch, variant):

@@ -101,8 +101,10 @@ def calibrate_opencv(
     dof = 2 * obs.n_points - n_free
     allr = np.concatenate(res)
     sigma = float(np.sqrt(np.sum(allr**2) / dof)) if dof > 0 else float("nan")
-    if not np.all(np.isfinite(camera.K)) or not np.isfinite(rms_cv):
-        return CalibrationFailure("opencv", "cv2.calibrateCamera diverged", obs)
+    finite = np.all(np.isfinite(camera.K)) and np.all(np.isfinite(camera.dist))
+    if not finite or not np.isfinite(rms_cv) or not np.all(np.isfinite(allr)):
+        # seen on random pixels: calibrateCamera returns a finite K and NaN residuals
+        return CalibrationFailure("opencv", "cv2.calibrateCamera diverged (non-finite fit)", obs)
     return CalibrationResult(
         method="opencv",
         camera=camera,
