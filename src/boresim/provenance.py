@@ -60,3 +60,19 @@ def package_versions() -> str:
         except metadata.PackageNotFoundError:
             continue
     return json.dumps(out, sort_keys=True)
+
+
+def result_header(kind: str) -> dict[str, str]:
+    """The head of every calibration / measurement result file: its ``kind``, the command
+    line as typed, the boresim version and the git SHA of the code that wrote it."""
+    import shlex
+    import sys
+
+    import boresim
+
+    return {
+        "kind": kind,
+        "command": shlex.join(["boresim", *sys.argv[1:]]),
+        "boresim": boresim.__version__,
+        "git_sha": git_sha() or "",
+    }

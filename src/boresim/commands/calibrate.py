@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import argparse
 import importlib
-import sys
 from typing import Any
 
 _INTR_ROWS = ("fx", "fy", "cx", "cy", "skew", "k1", "k2", "p1", "p2", "k3")
@@ -105,6 +104,7 @@ def _run_camera(args: argparse.Namespace) -> int:
     from boresim.calib.io import InputError, load_observations
     from boresim.calib.result import CalibrationResult, write_json_atomic, write_opencv_yaml
     from boresim.cli import StageFailure, UsageError
+    from boresim.provenance import result_header
 
     if (args.board is None) != (args.square_mm is None):
         raise UsageError("--board and --square-mm go together")
@@ -151,8 +151,7 @@ def _run_camera(args: argparse.Namespace) -> int:
     out = Path(args.output)
     primary = next((r for r in results.values() if r), None)
     payload: dict[str, Any] = {
-        "kind": "camera_calibration",
-        "command": " ".join(["boresim", *sys.argv[1:]]),
+        **result_header("camera_calibration"),
         "input": Path(args.dataset).name,
         "frames": [f.to_dict() for f in loaded.frames],
         "camera": primary.to_dict(include_observations=False) if primary else None,

@@ -40,7 +40,6 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    import sys
     from pathlib import Path
 
     from boresim.calib import groove as G
@@ -49,6 +48,7 @@ def run(args: argparse.Namespace) -> int:
     from boresim.cli import StageFailure, UsageError
     from boresim.commands import console
     from boresim.dataset import DatasetError, open_dataset
+    from boresim.provenance import result_header
 
     try:
         camera = read_camera(args.camera)
@@ -76,8 +76,7 @@ def run(args: argparse.Namespace) -> int:
         )
     con = console()
     payload: dict[str, Any] = {
-        "kind": "laser_calibration",
-        "command": " ".join(["boresim", *sys.argv[1:]]),
+        **result_header("laser_calibration"),
         "inputs": [Path(d).name for d in args.datasets],
         "camera": {"file": Path(args.camera).name, **_camera_block(camera)},
         "method": args.method,

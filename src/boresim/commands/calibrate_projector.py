@@ -12,7 +12,6 @@ from __future__ import annotations
 
 import argparse
 import math
-import sys
 from typing import Any
 
 
@@ -137,6 +136,7 @@ def run(args: argparse.Namespace) -> int:
     from boresim.calib.result import write_json_atomic
     from boresim.cli import StageFailure, UsageError
     from boresim.dataset import DatasetError
+    from boresim.provenance import result_header
 
     if not (Path(args.dataset) / "dataset.json").exists():
         raise UsageError(f"{args.dataset}: not a dataset (no dataset.json)")
@@ -151,8 +151,7 @@ def run(args: argparse.Namespace) -> int:
     except (InputError, DatasetError, ValueError) as err:
         raise UsageError(str(err)) from None
     payload = {
-        "kind": "projector_calibration",
-        "command": " ".join(["boresim", *sys.argv[1:]]),
+        **result_header("projector_calibration"),
         "input": Path(args.dataset).name,
         **rep.to_dict(),
     }

@@ -60,13 +60,13 @@ def _laser(path: str | None) -> tuple[Any, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    import sys
     from pathlib import Path
 
     from boresim.calib import groove as G
     from boresim.calib.result import CameraFileError, read_camera, write_json_atomic
     from boresim.cli import StageFailure, UsageError
     from boresim.dataset import DatasetError, open_dataset
+    from boresim.provenance import result_header
 
     try:
         ds = open_dataset(args.dataset)
@@ -83,8 +83,7 @@ def run(args: argparse.Namespace) -> int:
     out = Path(args.out)
     info = G.part_info(ds)
     head = {
-        "kind": "measurement",
-        "command": " ".join(["boresim", *sys.argv[1:]]),
+        **result_header("measurement"),
         "input": Path(args.dataset).name,
         "camera": Path(args.camera).name,
         "laser": Path(args.laser).name if args.laser else None,
