@@ -176,11 +176,18 @@ def test_cli_failure_exit_codes(
         np.random.default_rng(46),
         ss=2,
     )
+    good = tmp_path / "s.json"
+    assert main(["calibrate", "camera", str(dataset), "-o", str(good)]) == 0
+    before = good.read_bytes()
     capsys.readouterr()
-    rc = main(["calibrate", "camera", str(small), "-o", str(tmp_path / "s.json")])
+    rc = main(["calibrate", "camera", str(small), "-o", str(good)])
     err = capsys.readouterr().err
     assert rc == 1 and "too few usable views" in err and "Traceback" not in err
     assert len(err.strip().splitlines()) == 1
+    # the failed run leaves the earlier good result alone and reports beside it
+    assert good.read_bytes() == before
+    failed = json.loads((tmp_path / "s.failed.json").read_text())
+    assert not failed["results"]["zhang"]["ok"]
     assert main(["calibrate", "camera", str(tmp_path / "nope"), "-o", "x.json"]) == 2
     assert main(["calibrate", "camera", str(dataset), "--board", "9x6", "-o", "x.json"]) == 2
     with pytest.raises(SystemExit) as stop:  # argparse: --camera and -o are required

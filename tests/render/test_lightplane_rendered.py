@@ -85,3 +85,12 @@ def test_light_plane_preset_exposure_fails_with_reason(tmp_path: Path, variant: 
     cam = open_truth(tmp_path / "ds").camera_model()
     res = LP.light_plane_dataset(open_dataset(tmp_path / "ds"), cam)["result"]
     assert not res and ("stripe points" in res.reason or "views" in res.reason), res.reason
+    # through the CLI: exit 1, and an earlier LASER.json is not replaced by the failure
+    laser = tmp_path / "laser.json"
+    laser.write_text('{"kind": "laser_calibration", "earlier": true}\n')
+    cam_file = _true_camera_file(tmp_path / "ds", tmp_path / "camera.json")
+    argv = ["calibrate", "laser", str(tmp_path / "ds"), "--camera", str(cam_file)]
+    assert cli.main([*argv, "-o", str(laser)]) == 1
+    assert json.loads(laser.read_text())["earlier"] is True
+    failed = json.loads((tmp_path / "laser.failed.json").read_text())
+    assert failed["light_plane"]["ok"] is False and failed["light_plane"]["reason"]

@@ -28,3 +28,16 @@ def console() -> Any:
     from rich.console import Console
 
     return Console(file=sys.stdout, width=None if sys.stdout.isatty() else 160)
+
+
+def write_result(path: Any, payload: Any, ok: bool) -> Any:
+    """Write a result file atomically. A failed run never replaces a result: its payload
+    goes to ``NAME.failed.json`` beside it (returned), and an earlier ``NAME.json`` stays."""
+    from pathlib import Path
+
+    from boresim.calib.result import write_json_atomic
+
+    p = Path(path)
+    if not ok:
+        p = p.with_name((p.stem if p.suffix == ".json" else p.name) + ".failed.json")
+    return write_json_atomic(p, payload)

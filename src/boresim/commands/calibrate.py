@@ -102,7 +102,7 @@ def _run_camera(args: argparse.Namespace) -> int:
 
     from boresim.calib import CalibrationFlags, calibrate_camera, calibrate_with_holdout
     from boresim.calib.io import InputError, load_observations
-    from boresim.calib.result import CalibrationResult, write_json_atomic, write_opencv_yaml
+    from boresim.calib.result import CalibrationResult, write_opencv_yaml
     from boresim.cli import StageFailure, UsageError
     from boresim.provenance import result_header
 
@@ -159,7 +159,13 @@ def _run_camera(args: argparse.Namespace) -> int:
     }
     if held_obs is not None:
         payload["holdout"] = held_obs.to_dict()
-    write_json_atomic(out, payload)
+    from boresim.commands import write_result
+
+    if primary is None:  # every method failed: the previous result (if any) stays
+        failed_file = write_result(out, payload, ok=False)
+        reasons = "; ".join(f"{m}: {r.reason}" for m, r in results.items())
+        raise StageFailure(f"{reasons} (report in {failed_file})")
+    write_result(out, payload, ok=True)
     written = [str(out)]
     for m, r in results.items():
         if r:

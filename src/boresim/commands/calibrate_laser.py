@@ -44,7 +44,7 @@ def run(args: argparse.Namespace) -> int:
 
     from boresim.calib import groove as G
     from boresim.calib import lightplane as LP
-    from boresim.calib.result import CameraFileError, read_camera, write_json_atomic
+    from boresim.calib.result import CameraFileError, read_camera
     from boresim.cli import StageFailure, UsageError
     from boresim.commands import console
     from boresim.dataset import DatasetError, open_dataset
@@ -119,7 +119,12 @@ def run(args: argparse.Namespace) -> int:
             payload["depth_relation"] = {"ok": False, "reason": cal.reason}
             failures.append(f"depth relation: {cal.reason}")
     out = Path(args.output)
-    write_json_atomic(out, payload)
+    from boresim.commands import write_result
+
+    if failures:  # a part failed: the previous LASER.json (if any) stays
+        failed_file = write_result(out, payload, ok=False)
+        raise StageFailure(f"{'; '.join(failures)} (report in {failed_file})")
+    write_result(out, payload, ok=True)
     written = [str(out)]
     from boresim.evaluate.truth import has_truth
 
@@ -131,8 +136,6 @@ def run(args: argparse.Namespace) -> int:
         print_score(scored.section)
         written.append(str(scored.path))
     con.print("wrote " + ", ".join(written))
-    if failures:
-        raise StageFailure("; ".join(failures))
     return 0
 
 
