@@ -64,6 +64,26 @@ def test_detected_corners_match_truth(poses: list[np.ndarray]) -> None:
         assert err < 0.1, (peak, err)  # BlenderProc reports 0.04 px on rendered boards
 
 
+def test_a_misplaced_cluster_of_corners_is_recovered(poses: list[np.ndarray]) -> None:
+    """A detector that puts a whole corner of the board on the wrong features (seen on a
+    full-size render: 10 corners 5-17 px off) misleads the local neighbour prediction; the
+    robust whole-grid homography restarts them onto the right corners."""
+    from boresim.calib.detect import _refine_checked, stretch
+
+    rng = np.random.default_rng(47)
+    img = _dim(draw_checkerboard(IMAGE_CAMERA, poses[0], BOARD, SQUARE), 3000, 8, rng)
+    q_true = IMAGE_CAMERA.project(apply(poses[0], board_points(BOARD, SQUARE)))
+    nx, ny = BOARD
+    start = q_true.reshape(ny, nx, 2).copy()
+    # a 2 x 4 cluster at the board's corner placed each on its neighbour one column left
+    start[:2, -4:] = q_true.reshape(ny, nx, 2)[:2, -5:-1] + 0.8
+    out = _refine_checked(stretch(img), start.reshape(-1, 1, 2).astype(np.float32), nx, ny)
+    assert not isinstance(out, str), out
+    q, info = out
+    assert info["corners_rerefined"] >= 8
+    assert np.max(np.linalg.norm(q - q_true, axis=1)) < 0.3
+
+
 def test_no_board_is_reported_quickly() -> None:
     rng = np.random.default_rng(43)
     dark = _dim(np.zeros((480, 640)), 0.0, 3.0, rng)

@@ -210,19 +210,54 @@ def _refine_checked(
     limit = max(tol.GRID_OUTLIER_MIN_PX, tol.GRID_OUTLIER_FRACTION * spacing)
     bad = _grid_outliers(out, nx, ny, limit)
     n_rerefined = int(bad.sum())
+
+    def restart(c: Array, which: NDArray[np.bool_], start: Array) -> Array:
+        s0 = start[which].astype(np.float32).reshape(-1, 1, 2)
+        again = cv2.cornerSubPix(f, s0, (half, half), (-1, -1), crit)
+        c = c.copy()
+        c[which] = np.asarray(again, np.float64).reshape(-1, 2)
+        return c
+
     if n_rerefined:
-        start = _grid_prediction(out, nx, ny)[bad].astype(np.float32).reshape(-1, 1, 2)
-        again = cv2.cornerSubPix(f, start, (half, half), (-1, -1), crit)
-        out[bad] = np.asarray(again, np.float64).reshape(-1, 2)
-        still = _grid_outliers(out, nx, ny, limit)
-        if still.any():
-            return f"{int(still.sum())} corner(s) inconsistent with the grid"
+        # First from one homography of the whole grid fitted robustly to the consistent
+        # corners: a cluster of misplaced corners (seen: the 10 corners of a board's corner,
+        # 5-17 px off on a full-size render) predicts its own members wrong. Corners far
+        # from that prediction are restarted too; a right one converges back (the window
+        # is ≥ 0.4 spacing).
+        done = False
+        start = _global_prediction(out, ~bad, nx, ny)
+        if start is not None:
+            off = bad | (np.linalg.norm(out - start, axis=1) > limit)
+            cand = restart(out, off, start)
+            if not _grid_outliers(cand, nx, ny, limit).any():
+                out, n_rerefined, done = cand, int(off.sum()), True
+        if not done:  # else from the local prediction of each outlier's neighbours
+            out = restart(out, bad, _grid_prediction(out, nx, ny))
+            still = _grid_outliers(out, nx, ny, limit)
+            if still.any():
+                return f"{int(still.sum())} corner(s) inconsistent with the grid"
     info = {
         "subpix_half_window_px": half,
         "corner_spacing_px": spacing,
         "corners_rerefined": n_rerefined,
     }
     return out, info
+
+
+def _global_prediction(c: Array, good: NDArray[np.bool_], nx: int, ny: int) -> Array | None:
+    """Every corner predicted by one homography grid → pixels fitted (RANSAC) to the
+    ``good`` corners; (N, 2), or None when too few are good."""
+    import cv2
+
+    if int(good.sum()) < max(8, (nx * ny) // 3):
+        return None
+    jj, ii = np.mgrid[0:ny, 0:nx]
+    src = np.column_stack([ii.ravel(), jj.ravel()]).astype(np.float64)
+    H, _ = cv2.findHomography(src[good], c[good], cv2.RANSAC, 3.0)
+    if H is None:
+        return None
+    p = np.column_stack([src, np.ones(len(src))]) @ H.T
+    return np.asarray(p[:, :2] / p[:, 2:3], np.float64)
 
 
 def _grid_prediction(c: Array, nx: int, ny: int, reach: int = 2) -> Array:
