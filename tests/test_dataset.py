@@ -135,3 +135,17 @@ def test_resume_refuses_another_renderer(tmp_path: Path) -> None:
     other = {**header, "generator": {"variant": "scalar_rgb", "mitsuba": "3.9.1"}}
     with pytest.raises(DatasetError, match="variant"):
         _writer(tmp_path, header=other)
+
+
+@pytest.mark.parametrize("name", ["../outside.png", "/etc/hostname", "images/../../x.png"])
+def test_a_frame_file_outside_the_dataset_is_refused(tmp_path: Path, name: str) -> None:
+    root = tmp_path / "ds"
+    w = _writer(root)
+    w.write_frame("a", np.zeros((48, 64), np.uint16), {}, {"kind": "x"})
+    (tmp_path / "outside.png").write_bytes((root / "images" / "000000.png").read_bytes())
+    frames = json.loads((root / "frames.json").read_text())
+    frames["frames"][0]["file"] = name
+    (root / "frames.json").write_text(json.dumps(frames))
+    ds = open_dataset(root)
+    with pytest.raises(DatasetError, match="outside the dataset"):
+        ds.image(ds.frame("a"))

@@ -320,3 +320,35 @@ def test_with_image_scale_keeps_rays_on_scaled_pixels() -> None:
     np.testing.assert_allclose(q_small, (q_full + 0.5) * 0.25 - 0.5, atol=1e-9)
     with pytest.raises(SceneError, match="positive"):
         with_image_scale(scene, 0.0)
+
+
+NON_FINITE = [
+    "camera.skew_px=nan",
+    "camera.dist=[nan, 0, 0, 0, 0]",
+    "camera.fx_px=inf",
+    "camera.exposure_s=inf",
+    "laser.power_mw=inf",
+    "probe.camera_mirror.tilt_error_deg=[nan, 0]",
+    "probe.laser_offset_error_mm=[0, -inf]",
+    "trajectory.probe_poses.0.roll_deg=nan",
+    "trajectory.probe_poses.0.offset_mm=[nan, 0]",
+    "part.sections.0.step_depth_errors_mm=[0, nan, 0, 0]",
+    "tolerances.mirror_tilt_deg=nan",
+]
+
+
+@pytest.mark.parametrize("override", NON_FINITE)
+def test_non_finite_values_are_refused_naming_the_field(override: str) -> None:
+    field = override.partition("=")[0]
+    with pytest.raises(SceneError, match="finite number") as err:
+        load_scene(SCENES / "seed1_cylinder.toml", [override])
+    assert field in str(err.value)
+
+
+def test_a_binary_or_deeply_nested_scene_file_is_a_scene_error(tmp_path: Path) -> None:
+    p = tmp_path / "bad.toml"
+    p.write_bytes(b"\xff\xfe\x00not text")
+    with pytest.raises(SceneError, match="not UTF-8"):
+        load_scene(p)
+    with pytest.raises(SceneError, match="nested too deeply"):
+        loads_toml("a = " + "[" * 5000 + "]" * 5000)

@@ -315,6 +315,11 @@ class Dataset:
         import cv2
 
         path = self.root / str(frame["file"])
+        if not path.resolve().is_relative_to(self.root.resolve()):
+            raise DatasetError(
+                f"{self.root / 'frames.json'}: frame {frame['id']!r} names a file outside the "
+                f"dataset ({frame['file']!r})"
+            )
         img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED) if path.is_file() else None
         if img is None:
             raise DatasetError(f"{path}: missing or not an image (frame {frame['id']!r})")

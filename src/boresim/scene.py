@@ -83,9 +83,10 @@ def _per_item(field: str, values: list[Any] | None, n: int, what: str) -> None:
 
 
 class Model(BaseModel):
-    """Base of all scene models: unknown keys are errors; assignment is re-validated."""
+    """Base of all scene models: unknown keys are errors; assignment is re-validated; no
+    float may be NaN or infinite (they would fail late, or hang the CAD kernel)."""
 
-    model_config = ConfigDict(extra="forbid", validate_assignment=True)
+    model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
 
 
 # --------------------------------------------------------------------------- poses
@@ -1029,6 +1030,9 @@ def loads_toml(text: str, overrides: Sequence[str] = (), source: str = "") -> Sc
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise SceneError([("(file)", _MISSING, f"not valid TOML: {err}")], source) from None
+    except RecursionError:
+        problem = ("(file)", _MISSING, "nested too deeply to be a scene")
+        raise SceneError([problem], source) from None
     return _with_overrides(data, overrides, source)
 
 
@@ -1036,9 +1040,11 @@ def load_scene(path: str | Path, overrides: Sequence[str] = ()) -> Scene:
     """Load a scene from ``.toml`` or ``.json``, apply ``--set`` overrides, validate."""
     path = Path(path)
     try:
-        text = path.read_text()
+        text = path.read_text(encoding="utf-8")
     except OSError as err:
         raise SceneError([("(file)", str(path), err.strerror or str(err))]) from None
+    except UnicodeDecodeError as err:
+        raise SceneError([("(file)", str(path), f"not UTF-8 text ({err.reason})")]) from None
     if path.suffix == ".json":
         try:
             data = json.loads(text)
