@@ -130,8 +130,9 @@ def test_an_image_of_another_size_is_refused(tmp_path: Path) -> None:
 
 def test_resume_refuses_another_renderer(tmp_path: Path) -> None:
     header = {"name": "s", "generator": {"variant": "llvm_ad_mono", "mitsuba": "3.9.1"}}
-    _writer(tmp_path, header=header)
-    _writer(tmp_path, header=header)  # same renderer: resumes
+    w = _writer(tmp_path, header=header)
+    w.write_frame("a", np.zeros((48, 64), np.uint16), {}, {"kind": "x"})
+    assert _writer(tmp_path, header=header).has_frame("a")  # same renderer: resumes
     other = {**header, "generator": {"variant": "scalar_rgb", "mitsuba": "3.9.1"}}
     with pytest.raises(DatasetError, match="variant"):
         _writer(tmp_path, header=other)
@@ -149,3 +150,45 @@ def test_a_frame_file_outside_the_dataset_is_refused(tmp_path: Path, name: str) 
     ds = open_dataset(root)
     with pytest.raises(DatasetError, match="outside the dataset"):
         ds.image(ds.frame("a"))
+
+
+def test_a_second_run_on_a_folder_being_written_is_refused_with_the_pid(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+    import time
+
+    root = tmp_path / "ds"
+    code = (
+        "import sys, time\n"
+        "from boresim.dataset import DatasetWriter\n"
+        "w = DatasetWriter.create(sys.argv[1], {'name': 'other'}, {}, {'scene': {'name': 'o'}})\n"
+        "print('locked', flush=True)\n"
+        "time.sleep(30)\n"
+    )
+    holder = subprocess.Popen([sys.executable, "-c", code, str(root)], stdout=subprocess.PIPE)
+    try:
+        assert holder.stdout is not None and holder.stdout.readline().strip() == b"locked"
+        with pytest.raises(
+            DatasetError, match=rf"being written by another run \(pid {holder.pid}\)"
+        ):
+            _writer(root)
+        # nothing of this run was written over the other's files
+        assert json.loads((root / "dataset.json").read_text())["name"] == "other"
+    finally:
+        holder.kill()
+        holder.wait()
+        if holder.stdout is not None:
+            holder.stdout.close()
+    time.sleep(0.1)
+    with _writer(root, "other-scene-after") as w:  # the holder is gone: its skeleton is free
+        assert w.root == root
+
+
+def test_a_failed_runs_skeleton_does_not_poison_the_folder(tmp_path: Path) -> None:
+    _writer(tmp_path, "first").close()  # the run failed before its first frame
+    w = _writer(tmp_path, "corrected")  # another scene: starts afresh, no error
+    w.write_frame("a", np.zeros((48, 64), np.uint16), {}, {"kind": "x"})
+    w.close()
+    assert open_truth(tmp_path).scene["name"] == "corrected"
+    with pytest.raises(DatasetError, match="another scene"):  # now it has a frame
+        _writer(tmp_path, "first")

@@ -136,6 +136,10 @@ def camera_from_json(d: Mapping[str, Any], where: str = "camera") -> CameraModel
     return CameraModel((int(w), int(h)), K, dist)
 
 
+#: the dataset folders this process holds the lock of: resolved path → (fd, holders)
+_HELD: dict[str, tuple[int, int]] = {}
+
+
 @dataclass
 class DatasetWriter:
     """Writes a dataset frame by frame; safe to interrupt and resume.
@@ -153,6 +157,7 @@ class DatasetWriter:
     truth: dict[str, Any]
     frames: dict[str, dict[str, Any]] = field(default_factory=dict)
     truth_frames: dict[str, dict[str, Any]] = field(default_factory=dict)
+    _lock_fd: int | None = field(default=None, repr=False)
 
     @classmethod
     def create(
@@ -162,8 +167,13 @@ class DatasetWriter:
         rig: Mapping[str, Any],
         truth: Mapping[str, Any],
     ) -> DatasetWriter:
-        """Open ``root`` for writing. An existing dataset of the same scene is resumed; one
-        of another scene is an error rather than a silent mix."""
+        """Open ``root`` for writing, holding its lock (``root/.lock``) until :meth:`close`.
+
+        An existing dataset of the same scene is resumed; one of another scene is an error
+        rather than a silent mix, unless it has no frame yet (the skeleton a failed run
+        leaves), which is started afresh. A second run on a folder another one is writing
+        is refused with the holder's pid.
+        """
         root = Path(root)
         header = {
             "schema_version": DATASET_SCHEMA_VERSION,
@@ -171,7 +181,63 @@ class DatasetWriter:
             **_jsonable(dict(header)),
         }
         w = cls(root, header, _jsonable(dict(rig)), _jsonable(dict(truth)))
-        if (root / "dataset.json").exists():
+        w._lock()
+        try:
+            w._open_or_start()
+        except BaseException:
+            w.close()
+            raise
+        return w
+
+    def _lock(self) -> None:
+        import fcntl
+
+        self.root.mkdir(parents=True, exist_ok=True)
+        key = str(self.root.resolve())
+        if key in _HELD:  # this process holds it already (a resumed writer, tests)
+            fd, n = _HELD[key]
+            _HELD[key] = (fd, n + 1)
+            self._lock_fd = fd
+            return
+        fd = os.open(self.root / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+        try:
+            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+        except BlockingIOError:
+            holder = os.read(fd, 64).decode(errors="replace").strip() or "?"
+            os.close(fd)
+            raise DatasetError(
+                f"{self.root} is being written by another run (pid {holder}); wait for it "
+                "or choose another output folder"
+            ) from None
+        os.ftruncate(fd, 0)
+        os.write(fd, str(os.getpid()).encode())
+        _HELD[key] = (fd, 1)
+        self._lock_fd = fd
+
+    def close(self) -> None:
+        """Release the folder's lock (the files stay)."""
+        import fcntl
+
+        if self._lock_fd is None:
+            return
+        key = str(self.root.resolve())
+        fd, n = _HELD.pop(key, (self._lock_fd, 1))
+        if n > 1:
+            _HELD[key] = (fd, n - 1)
+        else:
+            fcntl.flock(fd, fcntl.LOCK_UN)
+            os.close(fd)
+        self._lock_fd = None
+
+    def __enter__(self) -> DatasetWriter:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def _open_or_start(self) -> None:
+        root, w, header = self.root, self, self.header
+        if (root / "dataset.json").exists() and not _is_skeleton(root):
             old = _read_json(root / "dataset.json")
             if old.get("schema_version") != DATASET_SCHEMA_VERSION:
                 raise DatasetError(
@@ -202,7 +268,6 @@ class DatasetWriter:
             atomic_write_json(root / "frames.json", {"frames": []})
             w._write_truth()
             atomic_write_json(root / "dataset.json", header)
-        return w
 
     def _write_truth(self) -> None:
         atomic_write_json(self.root / TRUTH_FILE, {**self.truth, "frames": self.truth_frames})
@@ -240,6 +305,16 @@ class DatasetWriter:
         self._write_truth()
         self.frames[frame_id] = {"id": frame_id, "file": img_rel, **_jsonable(dict(meta))}
         atomic_write_json(self.root / "frames.json", {"frames": list(self.frames.values())})
+
+
+def _is_skeleton(root: Path) -> bool:
+    """A dataset folder a failed run left with no frame and no image: safe to start over."""
+    try:
+        frames = json.loads((root / "frames.json").read_text()).get("frames")
+    except (OSError, ValueError, AttributeError):
+        return False
+    images = root / "images"
+    return frames == [] and not (images.is_dir() and any(images.iterdir()))
 
 
 def _read_json(path: Path) -> Any:

@@ -245,30 +245,33 @@ def render_dataset(
         if progress:
             progress(n_done, total, fid, "rendered")
 
-    with ThreadPoolExecutor(max_workers=1, thread_name_prefix="boresim-write") as pool:
-        try:
-            for n, (src, spec) in enumerate(specs, start=1):
-                if pending is not None and pending[0].done():
+    try:
+        with ThreadPoolExecutor(max_workers=1, thread_name_prefix="boresim-write") as pool:
+            try:
+                for n, (src, spec) in enumerate(specs, start=1):
+                    if pending is not None and pending[0].done():
+                        settle()
+                    if writer.has_frame(spec.id):
+                        report.skipped.append(spec.id)
+                        if progress:
+                            progress(n, total, spec.id, "skipped")
+                        continue
+                    render_seed, rng = frame_seeds(scene.seed, spec.id)
+                    spec.params.setdefault("render_seed", render_seed)
+                    log.info("rendering %s (%d/%d)", spec.id, n, total)
+                    frame = src.render(scene, spec, variant)
                     settle()
-                if writer.has_frame(spec.id):
-                    report.skipped.append(spec.id)
-                    if progress:
-                        progress(n, total, spec.id, "skipped")
-                    continue
-                render_seed, rng = frame_seeds(scene.seed, spec.id)
-                spec.params.setdefault("render_seed", render_seed)
-                log.info("rendering %s (%d/%d)", spec.id, n, total)
-                frame = src.render(scene, spec, variant)
+                    pending = (pool.submit(finish, frame, spec, rng), n, spec.id)
                 settle()
-                pending = (pool.submit(finish, frame, spec, rng), n, spec.id)
-            settle()
-        except BaseException:
-            if pending is not None:  # the error in hand wins; the write's is logged
-                try:
-                    pending[0].result()
-                except Exception:
-                    log.exception("writing frame %s failed as well", pending[2])
-            raise
+            except BaseException:
+                if pending is not None:  # the error in hand wins; the write's is logged
+                    try:
+                        pending[0].result()
+                    except Exception:
+                        log.exception("writing frame %s failed as well", pending[2])
+                raise
+    finally:
+        writer.close()  # the folder's lock
     return report
 
 
