@@ -238,3 +238,19 @@ def test_score_command_rescores_a_result(realistic: dict[str, Any], tmp_path: Pa
     again = json.loads((tmp_path / "laser.score.json").read_text())
     assert again["light_plane"] == realistic["laser_score"]["light_plane"]
     assert run("score", str(laser), str(tmp_path)) == 2  # not a dataset with truth
+
+
+def test_measure_replaces_a_symlink_instead_of_writing_through_it(
+    realistic: dict[str, Any], tmp_path: Path
+) -> None:
+    out, root = tmp_path / "m", realistic["root"]
+    out.mkdir()
+    victim = tmp_path / "victim.txt"
+    victim.write_text("keep me")
+    for name in ("surface.ply", "measure.png"):
+        (out / name).symlink_to(victim)
+    cam, laser = realistic["out"] / "camera.json", realistic["out"] / "laser.json"
+    argv = ["measure", str(root / "cyl"), "--camera", str(cam), "--laser", str(laser)]
+    assert run(*argv, "-o", str(out)) == 0
+    assert victim.read_text() == "keep me"
+    assert not (out / "surface.ply").is_symlink() and (out / "surface.ply").stat().st_size > 0

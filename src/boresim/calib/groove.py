@@ -1106,11 +1106,19 @@ def measure_cylinder(
 
 
 def write_ply(path: Any, points_mm: ArrayLike, comment: str = "bore frame, mm") -> None:
-    """Write (N, 3) points (mm) as an ASCII PLY point cloud."""
+    """Write (N, 3) points (mm) as an ASCII PLY point cloud, atomically (a temporary file
+    renamed into place: an existing file or symlink at ``path`` is replaced, never written
+    through)."""
+    import io
+    from pathlib import Path
+
+    from boresim.dataset import atomic_write_bytes
+
     pts = np.asarray(points_mm, dtype=np.float64).reshape(-1, 3)
-    with open(path, "w") as fh:
-        fh.write(
-            f"ply\nformat ascii 1.0\ncomment {comment}\nelement vertex {len(pts)}\n"
-            "property float x\nproperty float y\nproperty float z\nend_header\n"
-        )
-        np.savetxt(fh, pts, fmt="%.5f")
+    buf = io.StringIO()
+    buf.write(
+        f"ply\nformat ascii 1.0\ncomment {comment}\nelement vertex {len(pts)}\n"
+        "property float x\nproperty float y\nproperty float z\nend_header\n"
+    )
+    np.savetxt(buf, pts, fmt="%.5f")
+    atomic_write_bytes(Path(path), buf.getvalue().encode())

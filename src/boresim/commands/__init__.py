@@ -41,3 +41,15 @@ def write_result(path: Any, payload: Any, ok: bool) -> Any:
     if not ok:
         p = p.with_name((p.stem if p.suffix == ".json" else p.name) + ".failed.json")
     return write_json_atomic(p, payload)
+
+
+def save_figure(fig: Any, path: Any, dpi: int = 120) -> None:
+    """Save a matplotlib figure as PNG atomically (never through an existing symlink)."""
+    import io
+    from pathlib import Path
+
+    from boresim.dataset import atomic_write_bytes
+
+    buf = io.BytesIO()
+    fig.savefig(buf, format="png", dpi=dpi)
+    atomic_write_bytes(Path(path), buf.getvalue())

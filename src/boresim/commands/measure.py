@@ -187,7 +187,9 @@ def _plot(out: Any, frames: list[Any], scores: list[Any]) -> None:
         ax[1].set(xlabel="column u (px)", ylabel="stripe v (px)", title="stripe profile")
         ax[1].legend(fontsize=7)
     fig.tight_layout()
-    fig.savefig(out / "measure.png", dpi=120)
+    from boresim.commands import save_figure
+
+    save_figure(fig, out / "measure.png")
     plt.close(fig)
 
 
@@ -303,7 +305,9 @@ def _run_rifled(
         ax[2].plot(math.degrees(cand.theta_rad), cand.z_mm, "rx", ms=8)
     ax[2].set(xlabel="θ (deg)", ylabel="z (mm)", title="coverage; defect candidates (x)")
     fig.tight_layout()
-    fig.savefig(out / "measure.png", dpi=120)
+    from boresim.commands import save_figure
+
+    save_figure(fig, out / "measure.png")
     plt.close(fig)
     written = [str(out / "surface.ply"), "measure.json", "measure.png"]
     from boresim.evaluate.truth import has_truth
