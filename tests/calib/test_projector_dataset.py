@@ -208,3 +208,28 @@ def test_projector_results_are_the_same_without_truth(dataset: Path, tmp_path: P
     assert set(without) == set(with_truth) - {"p.score.json"}
     for name, data in without.items():
         assert data == with_truth[name], name
+
+
+def test_reconstruct_on_blank_fringes_fails_and_writes_no_cloud(
+    dataset: Path, tmp_path: Path, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import json
+    import shutil
+
+    import cv2
+
+    from boresim.cli import main
+
+    ds = tmp_path / "ds"
+    shutil.copytree(dataset, ds)
+    cal = tmp_path / "p.json"
+    assert main(["calibrate", "projector", str(dataset), "-o", str(cal)]) == 0
+    for f in json.loads((ds / "frames.json").read_text())["frames"]:
+        if f["kind"] == "fringe":  # the projector was off: a dark, flat frame
+            cv2.imwrite(str(ds / f["file"]), np.full((241, 324), 20, np.uint16))
+    capsys.readouterr()
+    argv = ["reconstruct", str(ds), "--calibration", str(cal), "-o", str(tmp_path / "c.ply")]
+    assert main([*argv, "--pose", "1"]) == 1
+    err = capsys.readouterr().err
+    assert "pose 1" in err and "Traceback" not in err
+    assert not (tmp_path / "c.ply").exists()

@@ -76,6 +76,8 @@ def run(args: argparse.Namespace) -> int:
     if not isinstance(c, fr.Correspondence):
         raise StageFailure(f"pose {i}: {c.reason}")
     pc = pj.reconstruct(c, cam, prj, T_cp, args.mode, method=args.method)
+    if len(pc) == 0:  # nothing decoded (blank or saturated fringes): no empty cloud written
+        raise StageFailure(f"pose {i}: no pixel decoded to a projector coordinate; no cloud")
     pj.write_ply(args.output, pc.points, pc.values)
     print(f"{args.output}: {len(pc)} points of pose {i} ({args.mode}, devices from {source})")
     from boresim.evaluate.truth import has_truth
