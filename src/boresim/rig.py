@@ -191,11 +191,8 @@ def nominal_rig(scene: Scene) -> dict[str, Any]:
         # a rifled bore's wear and defects are what the inspection finds, not its drawing
         _strip(part, "wear", "defects")
         out["part"] = part
-    if "probe" in d:
-        for name in ("camera_mirror", "laser_mirror"):
-            _strip(d["probe"][name], "tilt_error_deg", "z_error_mm")
-        _strip(d["probe"], "laser_tilt_error_deg", "laser_offset_error_mm")
-        out["probe"] = d["probe"]
+    if scene.probe is not None:
+        out["probe"] = designed_probe(scene.probe).model_dump(mode="json", exclude_none=True)
     if "laser" in d:
         out["laser"] = d["laser"]
     if "target" in d:

@@ -55,21 +55,22 @@ def _copy(src: Path, tmp_path: Path) -> Path:
     return dst
 
 
+#: the presets every check test runs on
+PRESET_NAMES = [
+    "seed1_cylinder",
+    "seed1_lightplane",
+    "rifled_bore_scan",
+    "seed1_checkerboard",
+    "seed2_projector_camera",
+]
+
+
 def _failing(report: CheckReport) -> set[str]:
     return {line.split(":")[0] for line in report.failures}
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "name",
-    [
-        "seed1_cylinder",
-        "seed1_lightplane",
-        "rifled_bore_scan",
-        "seed1_checkerboard",
-        "seed2_projector_camera",
-    ],
-)
+@pytest.mark.parametrize("name", PRESET_NAMES)
 def test_every_preset_passes(preset_datasets: dict[str, Path], name: str) -> None:
     report = check_dataset(preset_datasets[name])
     assert report.ok, report.failures
@@ -269,16 +270,7 @@ def test_cli_exit_codes(
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize(
-    "name",
-    [
-        "seed1_cylinder",
-        "seed1_lightplane",
-        "rifled_bore_scan",
-        "seed1_checkerboard",
-        "seed2_projector_camera",
-    ],
-)
+@pytest.mark.parametrize("name", PRESET_NAMES)
 def test_a_dataset_without_truth_gets_the_file_checks_only(
     preset_datasets: dict[str, Path], tmp_path: Path, name: str
 ) -> None:

@@ -214,7 +214,7 @@ class ProbeView:
     ----------
     camera : intrinsics. plane_cam : light plane in the (mirror-unfolded) camera frame.
     T_bore_cam : (4, 4) — unfolded camera frame → bore frame (det −1 through one mirror;
-        frames.json ``T_bore_cam_virtual``).
+        the probe as drawn at the commanded station, :func:`rig_view`).
     radius_mm : nominal bore radius R (depth = r − R).
     """
 
@@ -715,20 +715,34 @@ def rig_plane_cam(ds: Any) -> Plane:
     return Plane.from_list(pc.as_list())
 
 
-def rig_view(ds: Any, frame: dict[str, Any], camera: CameraModel, plane_cam: Plane) -> ProbeView:
-    """The probe view of one stripe frame as the rig knows it: ``camera`` and ``plane_cam``
-    (calibrated), the probe as drawn (rig.json) at the frame's commanded stage position
-    (frames.json ``stage``)."""
+def rig_probe(ds: Any) -> tuple[Array, float]:
+    """The rig's probe as drawn (rig.json): ``T_probe_cam`` of its unfolded camera (4x4)
+    and the part's nominal bore radius (mm)."""
     from boresim.render import probe as P
-    from boresim.scene import Probe, ProbePose
+    from boresim.scene import Probe
 
     probe = Probe.model_validate(ds.rig_section("probe"))
+    return P.T_probe_cam_virtual(probe), part_info(ds)["R"]
+
+
+def rig_view(
+    frame: dict[str, Any],
+    camera: CameraModel,
+    plane_cam: Plane,
+    T_probe_cam: Array,
+    radius_mm: float,
+) -> ProbeView:
+    """The probe view of one stripe frame as the rig knows it: ``camera`` and ``plane_cam``
+    (calibrated), the probe as drawn (:func:`rig_probe`) at the frame's commanded stage
+    position (frames.json ``stage``)."""
+    from boresim.render import probe as P
+    from boresim.scene import ProbePose
+
     stage = frame.get("stage") or {}
     if "z_mm" not in stage:
         raise ValueError(f"frame {frame['id']!r}: frames.json gives no stage position (stage.z_mm)")
     pose = ProbePose(z_mm=float(stage["z_mm"]), roll_deg=float(stage.get("roll_deg", 0.0)))
-    T = P.T_bore_probe(pose) @ P.T_probe_cam_virtual(probe)
-    return ProbeView(camera, plane_cam, T, part_info(ds)["R"])
+    return ProbeView(camera, plane_cam, P.T_bore_probe(pose) @ T_probe_cam, radius_mm)
 
 
 def part_info(ds: Any) -> dict[str, Any]:
@@ -758,6 +772,7 @@ def stripe_frames_profiles(
     from boresim.calib.stripe import StripeCentres, extract_stripe, noise_floor_dn
 
     plane = plane_cam if plane_cam is not None else rig_plane_cam(ds)
+    T_probe_cam, radius = rig_probe(ds)
     noise = ds.noise_model
     out = []
     for f in ds.of_kind("stripe"):
@@ -766,7 +781,7 @@ def stripe_frames_profiles(
         res = extract_stripe(img, method, scan="cols", noise_dn=nf)
         W = img.shape[1]
         v = res.position_px[:, 0] if isinstance(res, StripeCentres) else np.full(W, np.nan)
-        view = rig_view(ds, f, camera, plane)
+        view = rig_view(f, camera, plane, T_probe_cam, radius)
         ok = np.isfinite(v)
         z = math.nan
         if ok.any():

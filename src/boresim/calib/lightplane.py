@@ -57,7 +57,7 @@ class Plane:
 
     @classmethod
     def from_list(cls, nd: ArrayLike, frame: str = "cam") -> Plane:
-        """From ``[nx, ny, nz, d]`` (the dataset's ``planes_cam`` rows), normalised."""
+        """From ``[nx, ny, nz, d]`` (a result file's ``plane_cam``), normalised."""
         v = np.asarray(nd, dtype=np.float64).reshape(4)
         s = float(np.linalg.norm(v[:3]))
         return cls(v[:3] / s, float(v[3] / s), frame)

@@ -53,3 +53,16 @@ def save_figure(fig: Any, path: Any, dpi: int = 120) -> None:
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
     atomic_write_bytes(Path(path), buf.getvalue())
+
+
+def check_camera_fits(camera: Any, camera_file: Any, datasets: Any) -> None:
+    """A calibrated camera must be of the datasets' image size (UsageError naming both)."""
+    from boresim.cli import UsageError
+
+    for ds in datasets:
+        size = tuple(ds.rig_camera.get("image_size") or ())
+        if size and size != tuple(camera.image_size):
+            w, h = camera.image_size
+            raise UsageError(
+                f"{camera_file}: the camera is {w}x{h}, {ds.root} was taken at {size[0]}x{size[1]}"
+            )

@@ -180,12 +180,9 @@ def _run_camera(args: argparse.Namespace) -> int:
     # Scoring against the truth, when the dataset has one, goes to a file of its own: the
     # result above is byte for byte the same with or without truth/.
     evals, true_camera = {}, None
-    from boresim.evaluate.truth import has_truth
+    from boresim.commands.score import score_if_truth
 
-    if has_truth(args.dataset):
-        from boresim.evaluate.score import score_result_file
-
-        scored = score_result_file(out, args.dataset)
+    if scored := score_if_truth(out, args.dataset, show=False):  # printed in the table
         evals, true_camera = scored.evaluations, scored.true_camera
         written.append(str(scored.path))
     _print(loaded, results, evals, written, true_camera)

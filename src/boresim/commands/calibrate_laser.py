@@ -55,13 +55,9 @@ def run(args: argparse.Namespace) -> int:
         dss = [open_dataset(d) for d in args.datasets]
     except (DatasetError, CameraFileError) as err:
         raise UsageError(str(err)) from None
-    for ds in dss:
-        size = tuple(ds.rig_camera.get("image_size") or ())
-        if size and size != tuple(camera.image_size):
-            raise UsageError(
-                f"{args.camera}: the camera is {camera.image_size[0]}x{camera.image_size[1]}, "
-                f"{ds.root} was taken at {size[0]}x{size[1]}"
-            )
+    from boresim.commands import check_camera_fits
+
+    check_camera_fits(camera, args.camera, dss)
     lp_sets = [ds for ds in dss if any(True for _ in ds.of_kind("light_plane"))]
     cyl_sets = [
         ds
@@ -126,14 +122,9 @@ def run(args: argparse.Namespace) -> int:
         raise StageFailure(f"{'; '.join(failures)} (report in {failed_file})")
     write_result(out, payload, ok=True)
     written = [str(out)]
-    from boresim.evaluate.truth import has_truth
+    from boresim.commands.score import score_if_truth
 
-    if any(has_truth(ds.root) for ds in dss):
-        from boresim.commands.score import print_score
-        from boresim.evaluate.score import score_result_file
-
-        scored = score_result_file(out, *[ds.root for ds in dss])
-        print_score(scored.section)
+    if scored := score_if_truth(out, *[ds.root for ds in dss]):
         written.append(str(scored.path))
     con.print("wrote " + ", ".join(written))
     return 0

@@ -158,14 +158,12 @@ def run(args: argparse.Namespace) -> int:
     write_json_atomic(args.output, payload)
     written = [str(args.output)]
     score = decode = None
-    from boresim.evaluate.truth import has_truth
+    from boresim.commands.score import score_if_truth
 
-    if has_truth(args.dataset):
+    if scored := score_if_truth(args.output, args.dataset, show=False):  # in the report
         from boresim.evaluate.projector import decode_errors, true_projector
-        from boresim.evaluate.score import score_result_file
         from boresim.evaluate.truth import open_truth
 
-        scored = score_result_file(args.output, args.dataset)
         truth = open_truth(args.dataset)
         score = {**scored.section, "true_projector": true_projector(truth)[0]}
         decode = decode_errors(rep.corrs, truth)

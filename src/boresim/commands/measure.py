@@ -73,12 +73,9 @@ def run(args: argparse.Namespace) -> int:
         camera = read_camera(args.camera)
     except (DatasetError, CameraFileError) as err:
         raise UsageError(str(err)) from None
-    size = tuple(ds.rig_camera.get("image_size") or ())
-    if size and size != tuple(camera.image_size):
-        raise UsageError(
-            f"{args.camera}: the camera is {camera.image_size[0]}x{camera.image_size[1]}, "
-            f"{args.dataset} was taken at {size[0]}x{size[1]}"
-        )
+    from boresim.commands import check_camera_fits
+
+    check_camera_fits(camera, args.camera, [ds])
     cal, plane = _laser(args.laser)
     out = Path(args.out)
     info = G.part_info(ds)
@@ -143,14 +140,9 @@ def run(args: argparse.Namespace) -> int:
     con.print(t)
     _plot(out, frames, scores)
     written = [str(out / "surface.ply"), "measure.json", "measure.png"]
-    from boresim.evaluate.truth import has_truth
+    from boresim.commands.score import score_if_truth
 
-    if has_truth(args.dataset):
-        from boresim.commands.score import print_score
-        from boresim.evaluate.score import score_result_file
-
-        scored = score_result_file(out / "measure.json", args.dataset)
-        print_score(scored.section)
+    if scored := score_if_truth(out / "measure.json", args.dataset):
         written.append(scored.path.name)
     con.print(f"wrote {', '.join(written)} ({len(pts)} points)")
     return 0
@@ -310,14 +302,9 @@ def _run_rifled(
     save_figure(fig, out / "measure.png")
     plt.close(fig)
     written = [str(out / "surface.ply"), "measure.json", "measure.png"]
-    from boresim.evaluate.truth import has_truth
+    from boresim.commands.score import score_if_truth
 
-    if has_truth(args.dataset):
-        from boresim.commands.score import print_score
-        from boresim.evaluate.score import score_result_file
-
-        scored = score_result_file(out / "measure.json", args.dataset)
-        print_score(scored.section)
+    if scored := score_if_truth(out / "measure.json", args.dataset):
         written.append(scored.path.name)
     con.print(f"wrote {', '.join(written)} ({len(P)} points)")
     return 0

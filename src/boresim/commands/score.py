@@ -35,6 +35,21 @@ def run(args: argparse.Namespace) -> int:
     return 0
 
 
+def score_if_truth(result: Any, *datasets: Any, show: bool = True) -> Any:
+    """Score ``result`` into ``RESULT.score.json`` when any of ``datasets`` has truth (and
+    print the score with ``show``); the :class:`~boresim.evaluate.score.Scored`, or None."""
+    from boresim.evaluate.truth import has_truth
+
+    if not any(has_truth(d) for d in datasets):
+        return None
+    from boresim.evaluate.score import score_result_file
+
+    scored = score_result_file(result, *datasets)
+    if show:
+        print_score(scored.section)
+    return scored
+
+
 def _f(x: Any, fmt: str) -> str:
     return "—" if x is None or (isinstance(x, float) and not math.isfinite(x)) else format(x, fmt)
 
