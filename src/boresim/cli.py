@@ -53,6 +53,26 @@ def _parser() -> argparse.ArgumentParser:
     return p
 
 
+#: output options of the subcommands: attribute → (option, a file or a folder)
+_OUTPUTS = {
+    "output": ("-o", "file"),
+    "yaml": ("--yaml", "file"),
+    "json": ("--json", "file"),
+    "out": ("-o", "folder"),
+}
+
+
+def _check_outputs(args: argparse.Namespace) -> None:
+    """Refuse an output path that cannot be written (a folder given for a file, a file
+    where a folder must be) before any work starts."""
+    from boresim.commands import output_dir, output_file
+
+    for attr, (option, what) in _OUTPUTS.items():
+        value = getattr(args, attr, None)
+        if isinstance(value, str):  # (scene's --json is a flag)
+            (output_file if what == "file" else output_dir)(value, option)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
@@ -68,6 +88,7 @@ def main(argv: Sequence[str] | None = None) -> int:
 
     mod = importlib.import_module(f"boresim.commands.{args._module}")
     try:
+        _check_outputs(args)
         return int(mod.run(args) or 0)
     except SceneError as err:
         print(f"boresim {args.command}: invalid scene\n{err}", file=sys.stderr)

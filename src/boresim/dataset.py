@@ -408,9 +408,167 @@ class Dataset:
             )
         return np.asarray(img)
 
+    def problems(self) -> list[str]:
+        """Every problem of the dataset's files, as ``file: problem`` lines (empty: none).
 
-def open_dataset(root: str | Path) -> Dataset:
-    """Open a dataset folder written by :class:`DatasetWriter` (or laid out by hand)."""
+        Checked before any work, so a damaged dataset is refused with all its problems at
+        once instead of failing at the first: the rig's camera block (image size, bit
+        depth, K and dist finite where given); each frames.json entry's recorded fields
+        (kind, exposure, pose index, commanded stage) and that no two entries name one
+        file; each image inside the dataset, present, decoding, monochrome, of the
+        camera's size and within its bit depth.
+        """
+        from boresim.rig import rig_problems
+
+        rig_file = self.root / "rig.json"
+        out = [f"{rig_file}: {p}" for p in camera_block_problems(self.rig_camera)]
+        out += [f"{rig_file}: {p}" for p in rig_problems(self.rig)]
+        size = _size_of(self.rig_camera)
+        bit_depth = self.rig_camera.get("bit_depth")
+        bits = bit_depth if isinstance(bit_depth, int) and 8 <= bit_depth <= 16 else None
+        frames_file = self.root / "frames.json"
+        seen: dict[str, str] = {}
+        for f in self.frames:
+            fid = f["id"]
+            out += [f"{frames_file}: frame {fid!r}: {p}" for p in entry_problems(f)]
+            path = self.root / f["file"]
+            if not path.resolve().is_relative_to(self.root.resolve()):
+                out.append(
+                    f"{frames_file}: frame {fid!r} names a file outside the dataset ({f['file']!r})"
+                )
+                continue
+            key = str(path.resolve())
+            if key in seen:
+                out.append(
+                    f"{frames_file}: frames {seen[key]!r} and {fid!r} name one file "
+                    f"({f['file']!r}): one view counted twice"
+                )
+                continue
+            seen[key] = fid
+            out += [f"{path}: {p}" for p in image_file_problems(path, size, bits)]
+        return out
+
+    def validate(self) -> Dataset:
+        """Raise :class:`DatasetError` listing every :meth:`problems` line; else self."""
+        problems = self.problems()
+        if problems:
+            shown = problems[:20]
+            more = f"\n  ... and {len(problems) - 20} more" if len(problems) > 20 else ""
+            raise DatasetError(
+                f"{self.root}: {len(problems)} problem(s) in the dataset\n  "
+                + "\n  ".join(shown)
+                + more
+            )
+        return self
+
+
+def _size_of(camera: Mapping[str, Any]) -> tuple[int, int] | None:
+    size = camera.get("image_size")
+    if (
+        isinstance(size, list | tuple)
+        and len(size) == 2
+        and all(isinstance(v, int) and not isinstance(v, bool) and v > 0 for v in size)
+    ):
+        return int(size[0]), int(size[1])
+    return None
+
+
+def _finite_number(v: Any) -> bool:
+    return isinstance(v, int | float) and not isinstance(v, bool) and bool(np.isfinite(v))
+
+
+def camera_block_problems(camera: Mapping[str, Any]) -> list[str]:
+    """Problems of a camera block (rig.json's ``camera``): size, bit depth, K, dist."""
+    if not camera:
+        return ["no camera block"]
+    out = []
+    if _size_of(camera) is None:
+        out.append(
+            f"camera.image_size must be [width, height] in pixels, not {camera.get('image_size')!r}"
+        )
+    bd = camera.get("bit_depth")
+    if bd is not None and not (isinstance(bd, int) and not isinstance(bd, bool) and 8 <= bd <= 16):
+        out.append(f"camera.bit_depth must be an integer 8..16, not {bd!r}")
+    if "K" in camera:
+        K = camera["K"]
+        ok = (
+            isinstance(K, list)
+            and len(K) == 3
+            and all(isinstance(r, list) and len(r) == 3 and all(map(_finite_number, r)) for r in K)
+        )
+        if not ok:
+            out.append("camera.K must be a 3x3 matrix of finite numbers")
+        elif not (K[0][0] > 0 and K[1][1] > 0):
+            out.append(f"camera.K: focal lengths must be positive (fx {K[0][0]}, fy {K[1][1]})")
+    if "dist" in camera:
+        d = camera["dist"]
+        if not (
+            isinstance(d, list) and len(d) in (4, 5, 8, 12, 14) and all(map(_finite_number, d))
+        ):
+            out.append("camera.dist must be 4, 5, 8, 12 or 14 finite coefficients")
+    return out
+
+
+def entry_problems(frame: Mapping[str, Any]) -> list[str]:
+    """Problems of the recorded fields of one frames.json entry."""
+    out = []
+    kind = frame.get("kind")
+    if not isinstance(kind, str) or not kind:
+        out.append(f"kind must be a frame kind (checkerboard, stripe, ...), not {kind!r}")
+    if "exposure_s" in frame:
+        e = frame["exposure_s"]
+        if not (_finite_number(e) and e > 0):
+            out.append(f"exposure_s must be a positive number of seconds, not {e!r}")
+    for k in ("pose_index", "set_index", "station", "level_index", "repeat"):
+        if k in frame:
+            v = frame[k]
+            if not (isinstance(v, int) and not isinstance(v, bool) and v >= 0):
+                out.append(f"{k} must be a non-negative integer, not {v!r}")
+    if "stage" in frame:
+        st = frame["stage"]
+        if not (
+            isinstance(st, dict) and all(_finite_number(st.get(k)) for k in ("z_mm", "roll_deg"))
+        ):
+            out.append(f"stage must hold finite z_mm and roll_deg, not {st!r}")
+    if "pattern" in frame and not isinstance(frame["pattern"], dict):
+        out.append(f"pattern must be an object, not {frame['pattern']!r}")
+    return out
+
+
+def image_file_problems(
+    path: Path, size: tuple[int, int] | None, bit_depth: int | None
+) -> list[str]:
+    """Problems of one image file: present, decodes, monochrome, of ``size`` (width,
+    height) and within ``bit_depth`` (8-bit images for a deeper camera are a problem too)."""
+    import cv2
+
+    if not path.is_file():
+        return ["missing" if not path.exists() else "not a file"]
+    img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
+    if img is None:
+        return ["does not decode as an image (empty, truncated or not an image)"]
+    out = []
+    if img.ndim == 3:
+        # a colour file of a grey camera is read as grey, as Dataset.image() does
+        img = cv2.cvtColor(img, cv2.COLOR_BGR2GRAY if img.shape[2] == 3 else cv2.COLOR_BGRA2GRAY)
+    if size is not None and (img.shape[1], img.shape[0]) != size:
+        out.append(
+            f"image is {img.shape[1]}x{img.shape[0]}, the rig's camera is {size[0]}x{size[1]}"
+        )
+    if img.dtype not in (np.uint8, np.uint16):
+        out.append(f"pixel type {img.dtype}: a camera image is 8- or 16-bit integers")
+    elif bit_depth is not None:
+        if img.dtype == np.uint8 and bit_depth > 8:
+            out.append(f"8-bit image, the rig's camera gives {bit_depth}-bit values")
+        top = int(img.max())
+        if top > 2**bit_depth - 1:
+            out.append(f"value {top} above the camera's {bit_depth}-bit range")
+    return out
+
+
+def open_dataset(root: str | Path, validate: bool = False) -> Dataset:
+    """Open a dataset folder written by :class:`DatasetWriter` (or laid out by hand).
+    ``validate``: check every file first (:meth:`Dataset.validate`), as the commands do."""
     root = Path(root)
     for name in ("dataset.json", "rig.json", "frames.json"):
         if not (root / name).exists():
@@ -429,4 +587,5 @@ def open_dataset(root: str | Path) -> Dataset:
             f"{root}: dataset schema_version {header.get('schema_version')!r}, this boresim "
             f"reads {DATASET_SCHEMA_VERSION}"
         )
-    return Dataset(root, header, rig, _read_frames(root))
+    ds = Dataset(root, header, rig, _read_frames(root))
+    return ds.validate() if validate else ds

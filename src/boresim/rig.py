@@ -213,3 +213,36 @@ def commanded_station(scene: Scene, index: int) -> dict[str, Any]:
     """The stage position commanded for probe station ``index`` (frames.json's ``stage``)."""
     p = scene.trajectory.probe_stations()[index]
     return {"z_mm": p.z_mm, "roll_deg": p.roll_deg}
+
+
+#: rig.json blocks that are scene blocks as drawn (validated with the scene's models)
+RIG_SCENE_BLOCKS = ("part", "probe", "laser", "target")
+
+
+def rig_problems(rig: dict[str, Any]) -> list[str]:
+    """Problems of a rig.json's drawn blocks (part, probe, laser, target: validated as the
+    scene validates them) and of its commanded stations, as ``field = value: reason``."""
+    import math
+
+    from boresim.scene import SceneError
+
+    d = {"name": "rig", **{k: rig[k] for k in RIG_SCENE_BLOCKS if k in rig}}
+    out: list[str] = []
+    try:
+        scene_from_dict(d)
+    except SceneError as err:
+        out += str(err).splitlines()
+    stations = rig.get("stations", [])
+    if not isinstance(stations, list):
+        out.append(f"stations must be a list, not {stations!r}")
+        stations = []
+    for i, st in enumerate(stations):
+        ok = isinstance(st, dict) and all(
+            isinstance(st.get(k), int | float)
+            and not isinstance(st.get(k), bool)
+            and math.isfinite(st[k])
+            for k in ("z_mm", "roll_deg")
+        )
+        if not ok:
+            out.append(f"stations.{i} must hold finite z_mm and roll_deg, not {st!r}")
+    return out

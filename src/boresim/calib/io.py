@@ -109,7 +109,7 @@ def _from_dataset(
     from boresim.dataset import DatasetError, open_dataset
 
     try:
-        ds = open_dataset(root)
+        ds = open_dataset(root, validate=True)
     except DatasetError as err:
         raise InputError(str(err)) from None
     frames = [f for f in ds.frames if f.get("kind") == "checkerboard"]

@@ -150,15 +150,26 @@ def read_camera(path: str | os.PathLike[str], method: str | None = None) -> Came
     """The calibrated camera of a ``boresim calibrate camera`` result file (its ``camera``
     block, or the ``results[method]`` one) or of an OpenCV FileStorage YAML."""
     p = Path(path)
+    if p.is_dir():
+        raise CameraFileError(f"{p}: is a folder, not a camera calibration file")
     if not p.is_file():
         raise CameraFileError(f"{p}: no such camera calibration file")
     if p.suffix in (".yaml", ".yml", ".xml"):
-        return read_opencv_yaml(p)
+        import cv2
+
+        try:
+            cam = read_opencv_yaml(p)
+        except (cv2.error, SystemError, AttributeError, TypeError, ValueError) as err:
+            raise CameraFileError(f"{p}: not an OpenCV camera file ({err})") from None
+        return _checked_camera(p, cam)
     try:
         d = json.loads(p.read_text())
     except (json.JSONDecodeError, UnicodeDecodeError) as err:
         raise CameraFileError(f"{p}: not a JSON camera calibration ({err})") from None
-    block = (d.get("results") or {}).get(method) if method else d.get("camera")
+    if not isinstance(d, dict):
+        raise CameraFileError(f"{p}: a camera calibration file holds a JSON object")
+    results = d.get("results") if isinstance(d.get("results"), dict) else {}
+    block = results.get(method) if method else d.get("camera")
     if not isinstance(block, dict) or not block.get("ok", True) or "K" not in block:
         what = f"results.{method}" if method else "camera"
         raise CameraFileError(f"{p}: no successful calibration in '{what}'")
@@ -170,8 +181,14 @@ def read_camera(path: str | os.PathLike[str], method: str | None = None) -> Came
         )
     except (KeyError, TypeError, ValueError) as err:
         raise CameraFileError(f"{p}: camera block unreadable ({err})") from None
+    return _checked_camera(p, cam)
+
+
+def _checked_camera(p: Path, cam: CameraModel) -> CameraModel:
     if not (np.all(np.isfinite(cam.K)) and np.all(np.isfinite(cam.dist))):
         raise CameraFileError(f"{p}: the calibrated camera is not finite")
+    if not (cam.K[0, 0] > 0 and cam.K[1, 1] > 0 and min(cam.image_size) > 0):
+        raise CameraFileError(f"{p}: the calibrated camera needs positive fx, fy and image size")
     return cam
 
 

@@ -66,3 +66,43 @@ def check_camera_fits(camera: Any, camera_file: Any, datasets: Any) -> None:
             raise UsageError(
                 f"{camera_file}: the camera is {w}x{h}, {ds.root} was taken at {size[0]}x{size[1]}"
             )
+
+
+def _blocking_file(path: Any) -> Any:
+    """The first existing ancestor of ``path`` that is not a folder (None: none)."""
+    from pathlib import Path
+
+    for parent in Path(path).absolute().parents:
+        if parent.exists():
+            return None if parent.is_dir() else parent
+    return None
+
+
+def output_file(path: Any, option: str = "-o") -> Any:
+    """Check an output file path before any work (UsageError naming the option): not an
+    existing folder, and no file where a folder of its path must be."""
+    from pathlib import Path
+
+    from boresim.cli import UsageError
+
+    p = Path(path)
+    if p.is_dir():
+        raise UsageError(f"{option} {p}: is a folder; give a file name")
+    if (blocker := _blocking_file(p)) is not None:
+        raise UsageError(f"{option} {p}: {blocker} is a file, not a folder")
+    return p
+
+
+def output_dir(path: Any, option: str = "-o") -> Any:
+    """Check an output folder path before any work: not an existing file, and no file where
+    a folder of its path must be."""
+    from pathlib import Path
+
+    from boresim.cli import UsageError
+
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise UsageError(f"{option} {p}: is a file; give a folder")
+    if (blocker := _blocking_file(p)) is not None:
+        raise UsageError(f"{option} {p}: {blocker} is a file, not a folder")
+    return p

@@ -52,7 +52,7 @@ def run(args: argparse.Namespace) -> int:
 
     try:
         camera = read_camera(args.camera)
-        dss = [open_dataset(d) for d in args.datasets]
+        dss = [open_dataset(d, validate=True) for d in args.datasets]
     except (DatasetError, CameraFileError) as err:
         raise UsageError(str(err)) from None
     from boresim.commands import check_camera_fits
@@ -65,6 +65,12 @@ def run(args: argparse.Namespace) -> int:
         if any(True for _ in ds.of_kind("stripe"))
         and G.part_info(ds)["kind"] == "calibration_cylinder"
     ]
+    unused = [str(ds.root) for ds in dss if ds not in lp_sets and ds not in cyl_sets]
+    if unused and (lp_sets or cyl_sets):
+        raise UsageError(
+            f"{', '.join(unused)}: no light_plane frames and no stripe frames of a "
+            "calibration cylinder; nothing of it would be used"
+        )
     if not lp_sets and not cyl_sets:
         raise UsageError(
             "calibrate laser needs light_plane frames (step target) or stripe frames of a "

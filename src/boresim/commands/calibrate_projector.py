@@ -133,13 +133,15 @@ def run(args: argparse.Namespace) -> int:
 
     from boresim.calib.io import InputError
     from boresim.calib.projector import TRANSFER_METHODS, calibrate_projector_dataset
-    from boresim.calib.result import write_json_atomic
     from boresim.cli import StageFailure, UsageError
-    from boresim.dataset import DatasetError
+    from boresim.commands import write_result
+    from boresim.dataset import DatasetError, open_dataset
     from boresim.provenance import result_header
 
-    if not (Path(args.dataset) / "dataset.json").exists():
-        raise UsageError(f"{args.dataset}: not a dataset (no dataset.json)")
+    try:
+        open_dataset(args.dataset, validate=True)  # every file checked before any work
+    except DatasetError as err:
+        raise UsageError(str(err)) from None
     transfers = TRANSFER_METHODS if args.transfer == "both" else (args.transfer,)
     try:
         rep = calibrate_projector_dataset(
@@ -155,12 +157,13 @@ def run(args: argparse.Namespace) -> int:
         "input": Path(args.dataset).name,
         **rep.to_dict(),
     }
-    write_json_atomic(args.output, payload)
-    written = [str(args.output)]
+    ok = any(bool(r) for r in rep.results.values())
+    result = write_result(args.output, payload, ok)  # a failure never replaces a result
+    written = [str(result)]
     score = decode = None
     from boresim.commands.score import score_if_truth
 
-    if scored := score_if_truth(args.output, args.dataset, show=False):  # in the report
+    if ok and (scored := score_if_truth(result, args.dataset, show=False)):  # in the report
         from boresim.evaluate.projector import decode_errors, true_projector
         from boresim.evaluate.truth import open_truth
 
@@ -170,7 +173,7 @@ def run(args: argparse.Namespace) -> int:
         written.append(str(scored.path))
     print(format_report(rep, score, decode))
     print(f"\nwrote {', '.join(written)}")
-    if not any(bool(r) for r in rep.results.values()):
+    if not ok:
         reasons = "; ".join(
             f"{k}: {getattr(r.projector, 'reason', '') or getattr(r.stereo, 'reason', '')}"
             for k, r in rep.results.items()

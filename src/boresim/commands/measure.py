@@ -56,6 +56,17 @@ def _laser(path: str | None) -> tuple[Any, Any]:
         cal = G.LaserCalibration.from_dict(rel) if rel.get("ok") else None
     except (KeyError, TypeError, ValueError) as err:
         raise UsageError(f"{p}: laser calibration unreadable ({err})") from None
+    import numpy as np
+
+    if plane is not None and not (
+        np.all(np.isfinite(plane.as_list())) and np.linalg.norm(plane.as_list()[:3]) > 0
+    ):
+        raise UsageError(f"{p}: light_plane.plane_cam is not a finite plane")
+    if cal is not None:
+        if not (np.all(np.isfinite(cal.relation.coeffs)) and np.isfinite(cal.relation.u_scale)):
+            raise UsageError(f"{p}: depth_relation.relation has non-finite coefficients")
+        if not np.isfinite(cal.v_ref_px).any():
+            raise UsageError(f"{p}: depth_relation.v_ref_px has no finite column")
     return cal, plane
 
 
@@ -69,7 +80,7 @@ def run(args: argparse.Namespace) -> int:
     from boresim.provenance import result_header
 
     try:
-        ds = open_dataset(args.dataset)
+        ds = open_dataset(args.dataset, validate=True)
         camera = read_camera(args.camera)
     except (DatasetError, CameraFileError) as err:
         raise UsageError(str(err)) from None
@@ -87,6 +98,8 @@ def run(args: argparse.Namespace) -> int:
         "plane": "calibrated" if plane is not None else "nominal (rig.json)",
         "part": info["kind"],
     }
+    if not any(True for _ in ds.of_kind("stripe")):
+        raise UsageError(f"{args.dataset}: the dataset has no stripe frames to measure")
     if info["kind"] == "rifled_bore":
         return _run_rifled(args, ds, out, camera, plane, head)
     m = G.measure_cylinder(ds, camera, cal, plane, args.method)

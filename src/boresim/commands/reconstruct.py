@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     from boresim.dataset import DatasetError, open_dataset
 
     try:
-        open_dataset(args.dataset)  # a clear error for a folder that is not a dataset
+        open_dataset(args.dataset, validate=True)  # every file checked before any work
     except DatasetError as err:
         raise UsageError(str(err)) from None
     try:
@@ -65,6 +65,15 @@ def run(args: argparse.Namespace) -> int:
         T_cp = np.asarray(sel["T_cam_proj"], dtype=np.float64)
     except (OSError, KeyError, TypeError, ValueError) as err:
         raise UsageError(f"{args.calibration}: not a projector calibration ({err})") from None
+    if T_cp.shape != (4, 4):
+        raise UsageError(f"{args.calibration}: selected.T_cam_proj must be a 4x4 matrix")
+    for name, v in (("camera", cam), ("projector", prj), ("T_cam_proj", T_cp)):
+        arrays = (v,) if isinstance(v, np.ndarray) else (v.K, v.dist)
+        if not all(np.all(np.isfinite(a)) for a in arrays):
+            raise UsageError(f"{args.calibration}: selected.{name} is not finite")
+    from boresim.commands import check_camera_fits
+
+    check_camera_fits(cam, args.calibration, [open_dataset(args.dataset)])
     source = f"calibration {args.calibration}"
     corrs, poses = pj.decode_dataset(args.dataset, phase=args.phase)
     if not corrs:
@@ -86,7 +95,10 @@ def run(args: argparse.Namespace) -> int:
         from boresim.evaluate.projector import score_cloud
         from boresim.evaluate.truth import open_truth
 
-        sc = score_cloud(pc, open_truth(args.dataset), poses[i].frame_ids)
+        try:
+            sc = score_cloud(pc, open_truth(args.dataset), poses[i].frame_ids)
+        except (DatasetError, OSError, EOFError, KeyError, ValueError) as err:
+            raise UsageError(f"{args.output} written, not scored: {err}") from None
         print(
             f"vs truth: point error RMS {sc['point_rms_um']:.1f} µm, distance to the true "
             f"plane RMS {sc['plane_rms_um']:.1f} µm"

@@ -42,9 +42,13 @@ def score_if_truth(result: Any, *datasets: Any, show: bool = True) -> Any:
 
     if not any(has_truth(d) for d in datasets):
         return None
-    from boresim.evaluate.score import score_result_file
+    from boresim.cli import UsageError
+    from boresim.evaluate.score import ScoreError, score_result_file
 
-    scored = score_result_file(result, *datasets)
+    try:
+        scored = score_result_file(result, *datasets)
+    except ScoreError as err:  # the result is written; only its score is refused
+        raise UsageError(f"{result} written, not scored: {err}") from None
     if show:
         print_score(scored.section)
     return scored

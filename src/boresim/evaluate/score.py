@@ -9,13 +9,14 @@ on its own). The kind of result is its ``kind`` field.
 from __future__ import annotations
 
 import json
+import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 from boresim.dataset import DatasetError, atomic_write_json
-from boresim.evaluate.truth import Truth, open_truth
+from boresim.evaluate.truth import Truth, has_truth, open_truth
 
 
 class ScoreError(ValueError):
@@ -84,14 +85,23 @@ def score_payload(payload: dict[str, Any], *datasets: str | Path) -> Scored:
         raise ScoreError(f"result kind {kind!r} cannot be scored (known: {', '.join(SCORERS)})")
     truths = []
     for d in datasets:
+        if not has_truth(d):
+            continue
         try:
             truths.append(open_truth(d))
-        except DatasetError:
-            continue
+        except DatasetError as err:  # truth/ is there but damaged: say so, never skip it
+            raise ScoreError(f"cannot score: {err}") from None
+    names = ", ".join(str(d) for d in datasets)
     if not truths:
-        names = ", ".join(str(d) for d in datasets)
         raise ScoreError(f"{names}: no truth to score against (truth/ missing)")
-    return SCORERS[str(kind)](payload, truths)
+    try:
+        return SCORERS[str(kind)](payload, truths)
+    except (DatasetError, OSError, EOFError, zipfile.BadZipFile, KeyError, ValueError) as err:
+        # a damaged truth file (truncated npz, a missing key) or a result file that is not
+        # what its kind says: a clear refusal, not a traceback
+        raise ScoreError(
+            f"cannot score against the truth of {names}: {type(err).__name__}: {err}"
+        ) from None
 
 
 def score_result_file(result: str | Path, *datasets: str | Path) -> Scored:
