@@ -16,9 +16,9 @@ import json
 import math
 import re
 import tomllib
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Iterator, Sequence
 from pathlib import Path
-from typing import Annotated, Any, Literal
+from typing import Annotated, Any, Literal, get_args
 
 import numpy as np
 from pydantic import (
@@ -39,6 +39,15 @@ SCHEMA_VERSION = 1
 PosFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
 Vec2 = tuple[float, float]
+#: one side of a camera image or a projector's DMD (px)
+ImageSide = Annotated[int, Field(gt=0, le=16384)]
+#: an as-built tolerance bound (mm, degrees): a bound past these is no longer a tolerance
+ToleranceMm = Annotated[float, Field(ge=0, le=10)]
+ToleranceDeg = Annotated[float, Field(ge=0, le=10)]
+#: the most probe stations a trajectory may expand to
+MAX_STATIONS = 10000
+#: ``auto`` or a Mitsuba variant name (scalar_/llvm_/cuda_ [ad_] mono|rgb|spectral ...)
+VARIANT_PATTERN = r"^(auto|(scalar|llvm|cuda)(_ad)?_(mono|rgb|spectral)(_polarized)?(_double)?)$"
 Vec3 = tuple[float, float, float]
 
 
@@ -82,11 +91,54 @@ def _per_item(field: str, values: list[Any] | None, n: int, what: str) -> None:
         raise field_error(field, values, f"needs {n} values, one per {what} (got {len(values)})")
 
 
+#: No number in a scene is larger than this (mm, px, s, mW, e⁻, ...): beyond any rig's
+#: scale it is a typo that would fail late (a 1e30 mm part breaks the CAD kernel).
+MAX_MAGNITUDE = 1e7
+
+
+def _has_type(annotation: Any, types: tuple[type, ...]) -> bool:
+    if annotation in types:
+        return True
+    return any(_has_type(a, types) for a in get_args(annotation))
+
+
+def _numbers(v: Any) -> Iterator[Any]:
+    """The numbers (bools included) of a raw field value, through lists and tuples."""
+    if isinstance(v, bool | int | float):
+        yield v
+    elif isinstance(v, list | tuple):
+        for x in v:
+            yield from _numbers(x)
+
+
 class Model(BaseModel):
     """Base of all scene models: unknown keys are errors; assignment is re-validated; no
-    float may be NaN or infinite (they would fail late, or hang the CAD kernel)."""
+    float may be NaN or infinite (they would fail late, or hang the CAD kernel); ``true``
+    is not a number; no number exceeds :data:`MAX_MAGNITUDE`."""
 
     model_config = ConfigDict(extra="forbid", validate_assignment=True, allow_inf_nan=False)
+
+    @model_validator(mode="before")
+    @classmethod
+    def _plain_numbers(cls, data: Any) -> Any:
+        if not isinstance(data, dict):
+            return data
+        for name, v in data.items():
+            f = cls.model_fields.get(name)
+            if f is None:
+                continue  # an unknown key: refused by extra="forbid"
+            if not _has_type(f.annotation, (int, float)):
+                continue  # strings, flags, models: their own validation
+            allows_bool = _has_type(f.annotation, (bool,))
+            for x in _numbers(v):
+                if isinstance(x, bool):
+                    if not allows_bool:
+                        raise field_error(name, v, "true/false is not a number")
+                elif name != "seed" and math.isfinite(x) and abs(x) > MAX_MAGNITUDE:
+                    raise field_error(
+                        name, v, f"|{x:g}| is beyond any rig's scale (limit {MAX_MAGNITUDE:g})"
+                    )
+        return data
 
 
 # --------------------------------------------------------------------------- poses
@@ -561,26 +613,26 @@ class Sensor(Model):
     full_well_e: PosFloat = 16000.0
     bit_depth: Annotated[int, Field(ge=8, le=16)] = 10
     black_level_dn: NonNegFloat = 0.0
-    pixel_pitch_um: PosFloat = 4.65
+    pixel_pitch_um: Annotated[float, Field(ge=0.1, le=100)] = 4.65
 
 
 class Camera(Model):
     """Pinhole + Brown camera (docs/conventions.md). Defaults: JAI CM-140 near seed 1 Table 1."""
 
     name: str = "JAI CM-140"
-    image_size: tuple[Annotated[int, Field(gt=0)], Annotated[int, Field(gt=0)]] = (1392, 1040)
+    image_size: tuple[ImageSide, ImageSide] = (1392, 1040)
     fx_px: PosFloat = 1970.478
     fy_px: PosFloat = 1973.910
     cx_px: float = 666.158
     cy_px: float = 543.303
     skew_px: float = 0.0
     dist: tuple[float, float, float, float, float] = (-0.091, 0.168, 0.0, 0.0, 0.0)
-    exposure_s: PosFloat = 0.01
+    exposure_s: Annotated[float, Field(gt=0, le=3600)] = 0.01
     aperture_radius_mm: NonNegFloat = 0.0
     focus_distance_mm: PosFloat | None = None
     #: f-number of the radiometric pupil of a pinhole render (``aperture_radius_mm = 0``):
     #: sets the photon budget only; the image stays sharp. Ignored with a thin lens.
-    f_number: PosFloat = 8.0
+    f_number: Annotated[float, Field(ge=0.5, le=256)] = 8.0
     #: The lens's datasheet focal length (mm): the rig's nominal camera is
     #: ``fx = fy = f / pixel pitch`` with the principal point at the image centre and no
     #: distortion. None: the as-built ``fx_px · pitch`` rounded to 0.1 mm, as a datasheet
@@ -651,7 +703,7 @@ class Projector(Model):
     """A DMD projector; its pose is given in the camera frame (``T_cam_proj``)."""
 
     name: str = "DMD"
-    resolution: tuple[Annotated[int, Field(gt=0)], Annotated[int, Field(gt=0)]] = (1024, 768)
+    resolution: tuple[ImageSide, ImageSide] = (1024, 768)
     fx_px: PosFloat = 2000.0
     fy_px: PosFloat = 2000.0
     cx_px: float = 512.0
@@ -692,7 +744,10 @@ class Checkerboard(Model):
     """
 
     kind: Literal["checkerboard"] = "checkerboard"
-    squares: tuple[Annotated[int, Field(ge=3)], Annotated[int, Field(ge=3)]] = (11, 8)
+    squares: tuple[Annotated[int, Field(ge=3, le=200)], Annotated[int, Field(ge=3, le=200)]] = (
+        11,
+        8,
+    )
     square_mm: PosFloat = 4.0
     border_mm: NonNegFloat = 4.0
     thickness_mm: PosFloat = 2.0
@@ -778,8 +833,8 @@ class ProbeScan(Model):
 
     z_start_mm: float
     z_step_mm: float
-    count: Annotated[int, Field(ge=1)]
-    rolls_deg: list[float] = Field(default_factory=lambda: [0.0])
+    count: Annotated[int, Field(ge=1, le=MAX_STATIONS)]
+    rolls_deg: list[float] = Field(default_factory=lambda: [0.0], min_length=1)
     #: as-built stage error (z mm, roll °) of each expanded station (count × rolls, in
     #: order); None: drawn from the tolerances.
     stage_errors: list[Vec2] | None = None
@@ -787,6 +842,10 @@ class ProbeScan(Model):
     @model_validator(mode="after")
     def _errors(self) -> ProbeScan:
         n = self.count * len(self.rolls_deg)
+        if n > MAX_STATIONS:
+            raise field_error(
+                "count", self.count, f"count × rolls = {n} stations, more than {MAX_STATIONS}"
+            )
         _per_item("stage_errors", self.stage_errors, n, "station (count × rolls)")
         return self
 
@@ -827,8 +886,8 @@ class MeshSettings(Model):
     """Tessellation of the CAD parts. ``tolerance_mm`` bounds the chord error (the largest
     distance between the mesh and the exact surface) of curved faces."""
 
-    tolerance_mm: PosFloat = 0.002
-    angular_tolerance_deg: PosFloat = 1.0
+    tolerance_mm: Annotated[float, Field(ge=1e-4, le=10)] = 0.002
+    angular_tolerance_deg: Annotated[float, Field(ge=0.05, le=45)] = 1.0
 
 
 class Tolerances(Model):
@@ -838,28 +897,28 @@ class Tolerances(Model):
     docs/rig.md."""
 
     #: print scale error of a laser-printed board, per axis (relative): ±0.2 %
-    board_scale_rel: NonNegFloat = 0.002
+    board_scale_rel: Annotated[float, Field(ge=0, le=0.1)] = 0.002
     #: machined step heights of the 3D step target: ±5 µm
-    step_height_mm: NonNegFloat = 0.005
+    step_height_mm: ToleranceMm = 0.005
     #: the step target's dot positions along their rows (drilled / engraved): ±10 µm
-    dot_position_mm: NonNegFloat = 0.01
+    dot_position_mm: ToleranceMm = 0.01
     #: machined groove and step depths of the calibration cylinder: ±5 µm
-    groove_depth_mm: NonNegFloat = 0.005
+    groove_depth_mm: ToleranceMm = 0.005
     #: a mirror glued into the probe, per axis: ±0.1°
-    mirror_tilt_deg: NonNegFloat = 0.1
+    mirror_tilt_deg: ToleranceDeg = 0.1
     #: a mirror's seat along the probe axis (machined mount): ±50 µm
-    mirror_z_mm: NonNegFloat = 0.05
+    mirror_z_mm: ToleranceMm = 0.05
     #: the laser line module's pointing in its mount, per axis: ±0.1°
-    laser_tilt_deg: NonNegFloat = 0.1
+    laser_tilt_deg: ToleranceDeg = 0.1
     #: the laser module's decentring in its bore, per axis: ±50 µm
-    laser_offset_mm: NonNegFloat = 0.05
+    laser_offset_mm: ToleranceMm = 0.05
     #: the projector's mount, per axis: ±0.2° and ±0.5 mm
-    projector_pose_deg: NonNegFloat = 0.2
-    projector_pose_mm: NonNegFloat = 0.5
+    projector_pose_deg: ToleranceDeg = 0.2
+    projector_pose_mm: ToleranceMm = 0.5
     #: linear-stage encoder error of a station's axial position: ±10 µm
-    station_z_mm: NonNegFloat = 0.01
+    station_z_mm: ToleranceMm = 0.01
     #: rotary-stage error of a station's roll: ±0.02°
-    station_roll_deg: NonNegFloat = 0.02
+    station_roll_deg: ToleranceDeg = 0.02
 
     @classmethod
     def ideal(cls) -> Tolerances:
@@ -868,9 +927,9 @@ class Tolerances(Model):
 
 
 class RenderSettings(Model):
-    variant: str = "auto"
-    spp: Annotated[int, Field(ge=1)] = 16
-    max_depth: Annotated[int, Field(ge=1)] = 3
+    variant: Annotated[str, Field(pattern=VARIANT_PATTERN)] = "auto"
+    spp: Annotated[int, Field(ge=1, le=65536)] = 16
+    max_depth: Annotated[int, Field(ge=1, le=64)] = 3
     oversample: Annotated[int, Field(ge=1, le=8)] = 2
     sensor_noise: bool = True
 
@@ -882,7 +941,7 @@ class Scene(Model):
     """Everything a rig has. See docs/conventions.md."""
 
     schema_version: int = SCHEMA_VERSION
-    name: str
+    name: Annotated[str, Field(min_length=1, max_length=200)]
     description: str = ""
     seed: Annotated[int, Field(ge=0)] = 0
     part: Part | None = None

@@ -10,6 +10,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boresim.calib import tolerances as tol
+from boresim.calib.homography import homography_dlt, normal_spread_deg
 from boresim.calib.model import (
     BundleSolution,
     CalibrationFlags,
@@ -22,6 +23,86 @@ from boresim.calib.result import CalibrationResult
 
 Array = NDArray[np.float64]
 log = logging.getLogger(__name__)
+
+
+def _is_line(P: Array) -> bool:
+    """True when the points (N, 2 or 3) are collinear (or all one point)."""
+    if len(P) < 3:
+        return True
+    sv = np.linalg.svd(P - P.mean(axis=0), compute_uv=False)
+    return bool(sv[0] == 0 or sv[1] < tol.COLLINEAR_RTOL * sv[0])
+
+
+def image_coverage(obs: Observations) -> float:
+    """Share of the image covered by the convex hull of all views' image points."""
+    import cv2
+
+    pts = np.concatenate([q for q in obs.image_points if len(q)] or [np.zeros((0, 2))])
+    if len(pts) < 3:
+        return 0.0
+    hull = cv2.convexHull(pts.astype(np.float32))
+    w, h = obs.image_size
+    return float(cv2.contourArea(hull)) / float(w * h)
+
+
+def board_tilts_deg(obs: Observations) -> list[float]:
+    """Tilt of each view's board plane to the image plane, from its homography and a
+    nominal camera (focal = image diagonal): enough to tell fronto-parallel from tilted."""
+    w, h = obs.image_size
+    f0 = float(np.hypot(w, h))
+    K0 = np.array([[f0, 0.0, (w - 1) / 2], [0.0, f0, (h - 1) / 2], [0.0, 0.0, 1.0]])
+    out = []
+    for X, q in zip(obs.object_points, obs.image_points, strict=True):
+        H = homography_dlt(X[:, :2], q)
+        n = np.linalg.inv(K0) @ H
+        r3 = np.cross(n[:, 0], n[:, 1])
+        out.append(float(np.degrees(np.arccos(min(1.0, abs(r3[2]) / np.linalg.norm(r3))))))
+    return out
+
+
+def degeneracy(obs: Observations, method: str) -> str | None:
+    """Why the (cleaned) views cannot calibrate a camera with ``method`` (``zhang``,
+    ``opencv``: parallel board planes; ``tsai``: fronto-parallel boards; all: too small a
+    share of the image covered), or None. A degenerate set gives a failure, never a number.
+    """
+    cov = image_coverage(obs)
+    if cov < tol.MIN_IMAGE_COVERAGE:
+        return (
+            f"degenerate views: the points cover {100 * cov:.2f}% of the image "
+            f"(< {100 * tol.MIN_IMAGE_COVERAGE:g}%); principal point and distortion are "
+            "not determined"
+        )
+    if not obs.is_planar:
+        return None
+    if method in ("zhang", "opencv") and obs.n_views >= 2:
+        Hs = [
+            homography_dlt(X[:, :2], q)
+            for X, q in zip(obs.object_points, obs.image_points, strict=True)
+        ]
+        spread = normal_spread_deg(Hs, obs.image_size)
+        if spread < tol.MIN_NORMAL_SPREAD_DEG:
+            return (
+                f"degenerate poses: board planes are (nearly) parallel "
+                f"(normal spread {spread:.2f}° < {tol.MIN_NORMAL_SPREAD_DEG}°)"
+            )
+    if method == "tsai":
+        tilt = max(board_tilts_deg(obs), default=0.0)
+        if tilt < tol.MIN_BOARD_TILT_DEG:
+            return (
+                f"degenerate poses: every board is (nearly) fronto-parallel (largest tilt "
+                f"{tilt:.2f}° < {tol.MIN_BOARD_TILT_DEG}°); Tsai's focal length and "
+                "distance are inseparable"
+            )
+    return None
+
+
+def dropped(notes: list[str]) -> str:
+    """`` (view X dropped: why; +N more)`` for a failure's reason, or ``""``."""
+    drops = [n for n in notes if "dropped" in n]
+    if not drops:
+        return ""
+    more = f"; +{len(drops) - 1} more" if len(drops) > 1 else ""
+    return f" ({drops[0]}{more})"
 
 
 def clean_observations(obs: Observations) -> tuple[Observations, list[str]]:
@@ -37,6 +118,13 @@ def clean_observations(obs: Observations) -> tuple[Observations, list[str]]:
             notes.append(
                 f"view {obs.view_ids[i]} dropped: {int(ok.sum())} usable points "
                 f"(< {tol.MIN_POINTS_PER_VIEW})"
+            )
+            continue
+        Xo, qo = X[ok], q[ok]
+        if _is_line(Xo) or _is_line(qo):
+            notes.append(
+                f"view {obs.view_ids[i]} dropped: its {'target' if _is_line(Xo) else 'image'} "
+                "points lie on a line (no plane to calibrate from)"
             )
             continue
         keep.append(i)

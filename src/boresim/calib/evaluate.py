@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from boresim.calib.homography import homography_dlt
 from boresim.calib.model import (
     INTRINSIC_NAMES,
     bundle_adjust,
@@ -27,7 +28,6 @@ from boresim.calib.model import (
 )
 from boresim.calib.observations import Observations
 from boresim.calib.result import Calibration, CalibrationFailure, CalibrationResult
-from boresim.calib.zhang import homography_dlt
 from boresim.camera import CameraModel, undistort_normalized
 from boresim.transforms import make_T
 

@@ -14,7 +14,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boresim.calib import tolerances as tol
-from boresim.calib.common import clean_observations
+from boresim.calib.common import clean_observations, degeneracy, dropped
 from boresim.calib.model import CalibrationFlags, pose_vector, reprojection_residuals, rms
 from boresim.calib.observations import Observations, pose_from_rvec
 from boresim.calib.result import Calibration, CalibrationFailure, CalibrationResult
@@ -64,12 +64,16 @@ def calibrate_opencv(
     obs, notes = clean_observations(obs)
     if obs.n_views < tol.MIN_VIEWS_ZHANG:
         return CalibrationFailure(
-            "opencv", f"too few usable views: {obs.n_views} < {tol.MIN_VIEWS_ZHANG}", obs
+            "opencv",
+            f"too few usable views: {obs.n_views} < {tol.MIN_VIEWS_ZHANG}{dropped(notes)}",
+            obs,
         )
     if not obs.is_planar:
         return CalibrationFailure(
             "opencv", "non-planar target needs an initial guess (not supported here)", obs
         )
+    if why := degeneracy(obs, "opencv"):
+        return CalibrationFailure("opencv", why, obs)
     objs = [X.astype(np.float64).reshape(-1, 1, 3) for X in obs.object_points]
     imgs = [q.astype(np.float64).reshape(-1, 1, 2) for q in obs.image_points]
     crit = (cv2.TERM_CRITERIA_COUNT + cv2.TERM_CRITERIA_EPS, max_iter, eps)

@@ -41,6 +41,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from boresim.calib import fringe as fr
+from boresim.calib.homography import homography_dlt
 from boresim.calib.model import (
     CalibrationFlags,
     covariance_from_jacobian,
@@ -52,7 +53,6 @@ from boresim.calib.model import (
 )
 from boresim.calib.observations import Observations
 from boresim.calib.result import Calibration, CalibrationResult
-from boresim.calib.zhang import homography_dlt
 from boresim.camera import CameraModel, undistort_normalized
 from boresim.transforms import apply, invert, make_T, rodrigues, rotation_angle, rotvec
 

@@ -27,6 +27,16 @@ MIN_VIEWS_TSAI_COPLANAR = 1
 #: that are all parallel leave the B matrix of Zhang's closed form rank deficient (the
 #: vanishing lines coincide), whatever the translations.
 MIN_NORMAL_SPREAD_DEG = 3.0
+#: Smallest tilt of a board plane to the image plane for Tsai's coplanar method: a
+#: fronto-parallel board leaves the focal length and the distance inseparable (Tsai 1987
+#: §III), so the largest tilt of the views must reach this.
+MIN_BOARD_TILT_DEG = 3.0
+#: A view whose target or image points have a second singular value below this fraction of
+#: the first (centred) is a line, not a plane: it fixes no homography and is dropped.
+COLLINEAR_RTOL = 1e-3
+#: Smallest share of the image that the points of all views together must cover (the area
+#: of their convex hull): under it the principal point and distortion are not determined.
+MIN_IMAGE_COVERAGE = 0.01
 #: Relative singular-value floor of Zhang's V matrix (normalised coordinates) below which the
 #: closed form is rank deficient.
 ZHANG_V_RANK_RTOL = 1e-9

@@ -33,7 +33,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boresim.calib import tolerances as tol
-from boresim.calib.common import assemble, clean_observations
+from boresim.calib.common import assemble, clean_observations, degeneracy, dropped
 from boresim.calib.model import CalibrationFlags, bundle_adjust, pose_vector
 from boresim.calib.observations import Observations
 from boresim.calib.result import Calibration, CalibrationFailure
@@ -158,7 +158,9 @@ def calibrate_tsai(
         "refine_all": refine_all,
     }
     if obs.n_views < tol.MIN_VIEWS_TSAI_COPLANAR:
-        return CalibrationFailure("tsai", "no usable views", obs, options)
+        return CalibrationFailure("tsai", f"no usable views{dropped(notes)}", obs, options)
+    if why := degeneracy(obs, "tsai"):
+        return CalibrationFailure("tsai", why, obs, options)
     views: list[tuple[Array, Array, Array, float]] = []
     Yds: list[Array] = []
     sxs: list[float] = []

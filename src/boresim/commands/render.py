@@ -36,9 +36,12 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from boresim.cli import StageFailure
     from boresim.render.pipeline import render_dataset
-    from boresim.scene import load_scene
+    from boresim.scene import SceneError, load_scene
 
     scene = load_scene(args.scene, args.overrides)
+    from boresim.resources import check_render
+
+    check_render(scene)  # before the CAD build, not only before the render
     if args.ideal:
         from boresim.scene import Tolerances
 
@@ -67,6 +70,8 @@ def run(args: argparse.Namespace) -> int:
                 report = render_dataset(scene, args.out, geometry=geometry, progress=progress)
         else:
             report = render_dataset(scene, args.out, geometry=geometry)
+    except SceneError:
+        raise  # bad input: exit code 2
     except (ValueError, RuntimeError) as err:
         raise StageFailure(str(err)) from err
     print(

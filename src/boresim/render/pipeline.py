@@ -181,8 +181,10 @@ def render_dataset(
     variant : Mitsuba variant (default: :func:`boresim.render.variant.choose_variant`).
     """
     from boresim.render.variant import choose_variant
+    from boresim.resources import check_render
     from boresim.rig import as_built, nominal_rig
 
+    check_render(scene)  # before anything is written
     scene = as_built(scene)
 
     srcs = list(sources) if sources is not None else default_sources(scene, geometry)

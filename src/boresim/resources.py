@@ -1,0 +1,99 @@
+"""Resource estimates checked before work starts.
+
+A scene that would need more memory than the machine has is refused with the knob to turn,
+before any file is written, instead of dying half way (a segfault, the out-of-memory
+killer, or a Dr.Jit error with nothing above it). The estimates are measured, not derived:
+docs/decisions.md gives the runs they come from.
+
+``BORESIM_MEMORY_GB`` sets the memory budget (default: what the machine has available,
+capped by the process's address-space limit and its cgroup's ``memory.max``).
+"""
+
+from __future__ import annotations
+
+import os
+import resource
+from pathlib import Path
+from typing import Any
+
+#: the renderer's resident memory: a fixed part (Python, Mitsuba, Dr.Jit's LLVM back end)
+#: and a part per film sample (image pixels × oversample²); measured on the checkerboard
+#: preset at 0.25, 0.5, 1 and 2× size (185, 254, 538, 1631 MB): ≈ 62 B per film sample,
+#: independent of spp (Mitsuba renders the samples of a pixel in passes)
+RENDER_FIXED_BYTES = 250e6
+RENDER_BYTES_PER_FILM_SAMPLE = 75.0
+#: share of the budget a run may plan to use (the rest: the writer's copies, the OS)
+BUDGET_SHARE = 0.8
+
+ENV_MEMORY = "BORESIM_MEMORY_GB"
+
+
+def _meminfo_available() -> float | None:
+    try:
+        for line in Path("/proc/meminfo").read_text().splitlines():
+            if line.startswith("MemAvailable:"):
+                return float(line.split()[1]) * 1024.0
+    except OSError:
+        pass
+    return None
+
+
+def _cgroup_limit() -> float | None:
+    for p in ("/sys/fs/cgroup/memory.max", "/sys/fs/cgroup/memory/memory.limit_in_bytes"):
+        try:
+            text = Path(p).read_text().strip()
+        except OSError:
+            continue
+        if text.isdigit() and int(text) < 2**60:
+            return float(text)
+    return None
+
+
+def memory_budget_bytes() -> float:
+    """The memory a run may use: ``BORESIM_MEMORY_GB`` or the smallest of what the machine
+    has available, the address-space limit and the cgroup limit."""
+    env = os.environ.get(ENV_MEMORY)
+    if env:
+        try:
+            return float(env) * 2**30
+        except ValueError:
+            pass
+    limits = [v for v in (_meminfo_available(), _cgroup_limit()) if v]
+    soft, _ = resource.getrlimit(resource.RLIMIT_AS)
+    if soft not in (resource.RLIM_INFINITY, -1):
+        limits.append(float(soft))
+    return min(limits) if limits else float("inf")
+
+
+def render_memory_bytes(scene: Any) -> float:
+    """Estimated peak memory of rendering one frame of ``scene`` (bytes)."""
+    w, h = scene.camera.image_size
+    os_ = scene.render.oversample
+    return RENDER_FIXED_BYTES + RENDER_BYTES_PER_FILM_SAMPLE * w * h * os_ * os_
+
+
+def _gib(x: float) -> str:
+    return f"{x / 2**30:.1f} GiB"
+
+
+def check_render(scene: Any) -> None:
+    """Refuse (:class:`~boresim.scene.SceneError` naming the fields to change) a scene
+    whose render would not fit in memory."""
+    from boresim.scene import SceneError
+
+    need = render_memory_bytes(scene)
+    budget = memory_budget_bytes()
+    if need > BUDGET_SHARE * budget:
+        w, h = scene.camera.image_size
+        raise SceneError(
+            [
+                (
+                    "camera.image_size",
+                    [w, h],
+                    f"a frame at render.oversample = {scene.render.oversample} needs about "
+                    f"{_gib(need)} of memory, {_gib(budget)} is available: lower "
+                    "camera.image_size or render.oversample (or set "
+                    f"{ENV_MEMORY} on a larger machine)",
+                )
+            ]
+        )
