@@ -13,6 +13,7 @@ import importlib
 import logging
 import sys
 from collections.abc import Sequence
+from typing import Any
 
 # name -> (module in boresim.commands, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
@@ -73,6 +74,21 @@ def _check_outputs(args: argparse.Namespace) -> None:
             (output_file if what == "file" else output_dir)(value, option)
 
 
+def _terminate_as_interrupt() -> Any:
+    """SIGTERM (a job scheduler, ``kill``) ends a run the way Ctrl-C does: locks released,
+    workers stopped, no half-written file (all writes are atomic). Returns the handler it
+    replaced (None off the main thread, where signals cannot be set)."""
+    import signal
+    import threading
+
+    def interrupt(signum: int, frame: object) -> None:
+        raise KeyboardInterrupt
+
+    if threading.current_thread() is not threading.main_thread():
+        return None
+    return signal.signal(signal.SIGTERM, interrupt)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     parser = _parser()
     args = parser.parse_args(argv)
@@ -87,6 +103,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     from boresim.scene import SceneError
 
     mod = importlib.import_module(f"boresim.commands.{args._module}")
+    previous = _terminate_as_interrupt()
     try:
         _check_outputs(args)
         return int(mod.run(args) or 0)
@@ -105,6 +122,11 @@ def main(argv: Sequence[str] | None = None) -> int:
     except KeyboardInterrupt:
         print(f"boresim {args.command}: interrupted", file=sys.stderr)
         return 130
+    finally:
+        if previous is not None:
+            import signal
+
+            signal.signal(signal.SIGTERM, previous)
 
 
 if __name__ == "__main__":

@@ -35,8 +35,43 @@ def default_threads(workers: int) -> int:
     return max(1, (os.cpu_count() or 1) // max(1, workers))
 
 
-def _init_worker(threads: int) -> None:
-    """Worker start-up (spawned process): cap the native thread pools before they start."""
+#: how often a worker looks whether its parent is still alive (seconds)
+PARENT_POLL_S = 0.5
+
+
+def die_with_parent(parent_pid: int) -> None:
+    """Make this (worker) process end when ``parent_pid`` does, however it ends (a kill -9
+    runs no clean-up in the parent): the kernel's parent-death signal where Linux has it,
+    and a daemon thread that polls the parent for everything else."""
+    import signal
+    import threading
+    import time
+
+    try:
+        import ctypes
+
+        libc = ctypes.CDLL(None, use_errno=True)
+        PR_SET_PDEATHSIG = 1
+        libc.prctl(PR_SET_PDEATHSIG, signal.SIGKILL)
+    except (OSError, AttributeError):  # not Linux: the watchdog alone
+        pass
+    if os.getppid() != parent_pid:  # the parent died before the signal was armed
+        os._exit(1)
+
+    def watch() -> None:
+        while True:
+            if os.getppid() != parent_pid:
+                os._exit(1)  # orphaned: no clean-up to wait for, the results have no reader
+            time.sleep(PARENT_POLL_S)
+
+    threading.Thread(target=watch, name="boresim-parent-watch", daemon=True).start()
+
+
+def _init_worker(threads: int, parent_pid: int | None = None) -> None:
+    """Worker start-up (spawned process): end with the parent; cap the native thread pools
+    before they start."""
+    if parent_pid is not None:
+        die_with_parent(parent_pid)
     for var in _THREAD_VARS:
         os.environ[var] = str(threads)
     os.environ["BORESIM_WORKER_THREADS"] = str(threads)
@@ -103,7 +138,7 @@ class LocalExecutor(Executor):
                 max_workers=self.workers,
                 mp_context=multiprocessing.get_context("spawn"),
                 initializer=_init_worker,
-                initargs=(self.threads,),
+                initargs=(self.threads, os.getpid()),
             )
         return self._pool
 
@@ -126,7 +161,20 @@ class LocalExecutor(Executor):
         except BaseException:
             for f in pending:
                 f.cancel()
+            self._terminate()  # an interrupt does not wait for running renders
             raise
+
+    def _terminate(self) -> None:
+        """End the workers now (an interrupted sweep; the rows done are on disk)."""
+        if self._pool is None:
+            return
+        procs = list((getattr(self._pool, "_processes", None) or {}).values())
+        for proc in procs:
+            proc.terminate()
+        self._pool.shutdown(wait=False, cancel_futures=True)
+        for proc in procs:
+            proc.join(timeout=5)
+        self._pool = None
 
     def close(self) -> None:
         if self._pool is not None:
