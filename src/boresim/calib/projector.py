@@ -1308,7 +1308,7 @@ def calibrate_projector_dataset(
         results,
         failures,
         counts,
-        float(np.nanmedian(mags)) if mags else float("nan"),
+        float(np.nanmedian(mags)) if np.isfinite(mags).any() else float("nan"),
         corrs,
         {"dataset": Path(root).name, "phase": phase, "views_paired": len(corrs)},
     )

@@ -73,8 +73,8 @@ def run(args: argparse.Namespace) -> int:
         )
     if not lp_sets and not cyl_sets:
         raise UsageError(
-            "calibrate laser needs light_plane frames (step target) or stripe frames of a "
-            "calibration cylinder"
+            f"{', '.join(str(d) for d in args.datasets)}: calibrate laser needs light_plane "
+            "frames (step target) or stripe frames of a calibration cylinder"
         )
     con = console()
     payload: dict[str, Any] = {

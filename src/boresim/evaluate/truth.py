@@ -53,8 +53,8 @@ class Truth:
         path = self.root / str(meta.get("arrays", ""))
         if not path.is_file():
             raise TruthError(f"{path}: no truth arrays for frame {meta!r}")
-        with np.load(path) as z:
-            return {k: z[k] for k in z.files}
+        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:  # no handle left
+            return {k: z[k] for k in z.files}  # open when a damaged file fails to load
 
     @property
     def part(self) -> dict[str, Any] | None:
