@@ -887,7 +887,7 @@ class MeshSettings(Model):
     distance between the mesh and the exact surface) of curved faces."""
 
     tolerance_mm: Annotated[float, Field(ge=1e-4, le=10)] = 0.002
-    angular_tolerance_deg: Annotated[float, Field(ge=0.05, le=45)] = 1.0
+    angular_tolerance_deg: Annotated[float, Field(ge=0.5, le=45)] = 1.0
 
 
 class Tolerances(Model):

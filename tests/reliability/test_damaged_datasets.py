@@ -372,11 +372,17 @@ CASES = (
         for dmg in DAMAGES
         if dmg not in ("stage_nan", "rig_part_text", "rig_station_none", "rig_probe_text")
     ]
-    + [("laser", dmg) for dmg in COMMON + ["exposure_text", "no_frames_of_kind"]]
+    + [("laser", dmg) for dmg in [*COMMON, "exposure_text", "no_frames_of_kind"]]
     + [
         ("measure", dmg)
-        for dmg in COMMON
-        + ["stage_nan", "rig_part_text", "rig_station_none", "rig_probe_text", "kind_missing"]
+        for dmg in [
+            *COMMON,
+            "stage_nan",
+            "rig_part_text",
+            "rig_station_none",
+            "rig_probe_text",
+            "kind_missing",
+        ]
     ]
     + [("rifled", dmg) for dmg in ("truncated", "half_size", "stage_nan", "rig_part_text")]
     + [("projector", dmg) for dmg in ("missing", "truncated", "over_bit_depth", "outside")]
@@ -403,7 +409,7 @@ def test_more_than_forty_damaged_datasets_across_the_commands() -> None:
 def test_a_damaged_dataset_is_refused_naming_the_file_and_keeps_the_result(
     base: dict[str, Path], tmp_path: Path, command: str, damage: str
 ) -> None:
-    d, out, argv, output = _setup(base, tmp_path, command)
+    d, _out, argv, output = _setup(base, tmp_path, command)
     names = DAMAGES[damage](d, COMMANDS[command][1])
     rc, err = run(*argv)
     assert rc == 2, err
@@ -417,7 +423,7 @@ def test_a_damaged_dataset_is_refused_naming_the_file_and_keeps_the_result(
 def test_blank_images_are_a_failure_that_keeps_the_earlier_result(
     base: dict[str, Path], tmp_path: Path, command: str
 ) -> None:
-    d, out, argv, output = _setup(base, tmp_path, command)
+    d, _out, argv, output = _setup(base, tmp_path, command)
     kind = COMMANDS[command][1]
     for f in _frames(d)["frames"]:
         if f.get("kind") == kind:

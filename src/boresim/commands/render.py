@@ -36,6 +36,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from boresim.cli import StageFailure
     from boresim.render.pipeline import render_dataset
+    from boresim.dataset import DatasetError
     from boresim.scene import SceneError, load_scene
 
     scene = load_scene(args.scene, args.overrides)
@@ -70,8 +71,8 @@ def run(args: argparse.Namespace) -> int:
                 report = render_dataset(scene, args.out, geometry=geometry, progress=progress)
         else:
             report = render_dataset(scene, args.out, geometry=geometry)
-    except SceneError:
-        raise  # bad input: exit code 2
+    except (SceneError, DatasetError):
+        raise  # bad input (or a folder another run holds): exit code 2
     except (ValueError, RuntimeError) as err:
         raise StageFailure(str(err)) from err
     print(
