@@ -35,8 +35,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     from boresim.cli import StageFailure
-    from boresim.render.pipeline import render_dataset
     from boresim.dataset import DatasetError
+    from boresim.render.pipeline import render_dataset
     from boresim.scene import SceneError, load_scene
 
     scene = load_scene(args.scene, args.overrides)
