@@ -17,8 +17,9 @@ by :mod:`boresim.evaluate.truth`, which only scoring code imports. A dataset who
 
 Every file is written to a temporary name and renamed into place, so an interrupted run
 never leaves a corrupt file, and a re-run can skip frames that are complete (image, truth
-and entry all present). This module depends on numpy and OpenCV only: calibration reads real
-camera images through the same reader.
+and entry all present). Reading depends on numpy and OpenCV (calibration reads real camera
+images through the same reader); :meth:`Dataset.validate` also checks rig.json's drawn
+blocks with the scene's models (:func:`boresim.rig.rig_problems`).
 """
 
 from __future__ import annotations
