@@ -28,6 +28,7 @@ import json
 import os
 import tempfile
 from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -141,6 +142,61 @@ def camera_from_json(d: Mapping[str, Any], where: str = "camera") -> CameraModel
 _HELD: dict[str, tuple[int, int]] = {}
 
 
+def lock_folder(root: str | Path, what: str = "written", wait: bool = False) -> int:
+    """Hold an exclusive lock on the folder ``root`` (``root/.lock``, created with the
+    folder; the holder's pid written in it) until :func:`unlock_folder`. Re-entrant within
+    a process; another process holding it is waited for (``wait``) or refused with a
+    :class:`DatasetError` naming the holder."""
+    import fcntl
+
+    root = Path(root)
+    root.mkdir(parents=True, exist_ok=True)
+    key = str(root.resolve())
+    if key in _HELD:  # this process holds it already (a resumed writer, tests)
+        fd, n = _HELD[key]
+        _HELD[key] = (fd, n + 1)
+        return fd
+    fd = os.open(root / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except BlockingIOError:
+        holder = os.read(fd, 64).decode(errors="replace").strip() or "?"
+        os.close(fd)
+        raise DatasetError(
+            f"{root} is being {what} by another run (pid {holder}); wait for it or choose "
+            "another output folder"
+        ) from None
+    os.ftruncate(fd, 0)
+    os.write(fd, str(os.getpid()).encode())
+    _HELD[key] = (fd, 1)
+    return fd
+
+
+def unlock_folder(root: str | Path) -> None:
+    """Release one hold of :func:`lock_folder` on ``root`` (the lock file stays)."""
+    import fcntl
+
+    key = str(Path(root).resolve())
+    if key not in _HELD:
+        return
+    fd, n = _HELD.pop(key)
+    if n > 1:
+        _HELD[key] = (fd, n - 1)
+    else:
+        fcntl.flock(fd, fcntl.LOCK_UN)
+        os.close(fd)
+
+
+@contextmanager
+def folder_lock(root: str | Path, what: str = "written", wait: bool = False) -> Iterator[Path]:
+    """:func:`lock_folder` for the duration of a ``with`` block."""
+    lock_folder(root, what, wait)
+    try:
+        yield Path(root)
+    finally:
+        unlock_folder(root)
+
+
 @dataclass
 class DatasetWriter:
     """Writes a dataset frame by frame; safe to interrupt and resume.
@@ -191,44 +247,13 @@ class DatasetWriter:
         return w
 
     def _lock(self) -> None:
-        import fcntl
-
-        self.root.mkdir(parents=True, exist_ok=True)
-        key = str(self.root.resolve())
-        if key in _HELD:  # this process holds it already (a resumed writer, tests)
-            fd, n = _HELD[key]
-            _HELD[key] = (fd, n + 1)
-            self._lock_fd = fd
-            return
-        fd = os.open(self.root / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
-        try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except BlockingIOError:
-            holder = os.read(fd, 64).decode(errors="replace").strip() or "?"
-            os.close(fd)
-            raise DatasetError(
-                f"{self.root} is being written by another run (pid {holder}); wait for it "
-                "or choose another output folder"
-            ) from None
-        os.ftruncate(fd, 0)
-        os.write(fd, str(os.getpid()).encode())
-        _HELD[key] = (fd, 1)
-        self._lock_fd = fd
+        self._lock_fd = lock_folder(self.root)
 
     def close(self) -> None:
         """Release the folder's lock (the files stay)."""
-        import fcntl
-
-        if self._lock_fd is None:
-            return
-        key = str(self.root.resolve())
-        fd, n = _HELD.pop(key, (self._lock_fd, 1))
-        if n > 1:
-            _HELD[key] = (fd, n - 1)
-        else:
-            fcntl.flock(fd, fcntl.LOCK_UN)
-            os.close(fd)
-        self._lock_fd = None
+        if self._lock_fd is not None:
+            unlock_folder(self.root)
+            self._lock_fd = None
 
     def __enter__(self) -> DatasetWriter:
         return self
@@ -409,7 +434,7 @@ class Dataset:
             )
         return np.asarray(img)
 
-    def problems(self) -> list[str]:
+    def problems(self, files: bool = True) -> list[str]:
         """Every problem of the dataset's files, as ``file: problem`` lines (empty: none).
 
         Checked before any work, so a damaged dataset is refused with all its problems at
@@ -417,7 +442,7 @@ class Dataset:
         depth, K and dist finite where given); each frames.json entry's recorded fields
         (kind, exposure, pose index, commanded stage) and that no two entries name one
         file; each image inside the dataset, present, decoding, monochrome, of the
-        camera's size and within its bit depth.
+        camera's size and within its bit depth (``files=False``: the files are left out).
         """
         from boresim.rig import rig_problems
 
@@ -433,7 +458,7 @@ class Dataset:
             fid = f["id"]
             out += [f"{frames_file}: frame {fid!r}: {p}" for p in entry_problems(f)]
             path = self.root / f["file"]
-            if not path.resolve().is_relative_to(self.root.resolve()):
+            if files and not path.resolve().is_relative_to(self.root.resolve()):
                 out.append(
                     f"{frames_file}: frame {fid!r} names a file outside the dataset ({f['file']!r})"
                 )
@@ -446,7 +471,8 @@ class Dataset:
                 )
                 continue
             seen[key] = fid
-            out += [f"{path}: {p}" for p in image_file_problems(path, size, bits)]
+            if files:
+                out += [f"{path}: {p}" for p in image_file_problems(path, size, bits)]
         return out
 
     def validate(self) -> Dataset:

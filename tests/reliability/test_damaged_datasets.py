@@ -628,3 +628,17 @@ def test_check_reports_every_damaged_frame_without_a_traceback(
     rc, err = run("check", d)
     assert rc == 1, err
     assert "Traceback" not in err
+
+
+def test_check_reports_a_damaged_rig_and_blank_images(
+    base: dict[str, Path], tmp_path: Path
+) -> None:
+    d = tmp_path / "cyl"
+    shutil.copytree(base["cyl"], d, ignore=shutil.ignore_patterns(".lock"))
+    d_rig_part_text(d, "stripe")
+    frames = _frames(d)["frames"]
+    _rewrite(d / frames[0]["file"], np.zeros_like)
+    rc, err = run("check", d)
+    assert rc == 1, err
+    assert "part.bore_diameter_mm" in err, err
+    assert "constant image" in err, err

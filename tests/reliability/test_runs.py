@@ -205,3 +205,48 @@ def test_a_scene_too_large_for_the_memory_is_refused_before_any_work(
     assert rc == 2, err
     assert "camera.image_size" in err and "render.oversample" in err and "GiB" in err
     assert not out.exists()
+
+
+HOLD = """
+import sys, time
+from boresim.dataset import lock_folder
+lock_folder(sys.argv[1])
+print("held", flush=True)
+time.sleep(float(sys.argv[2]))
+"""
+
+
+def _hold(out: Path, seconds: float) -> subprocess.Popen[str]:
+    holder = subprocess.Popen(
+        [sys.executable, "-c", HOLD, str(out), str(seconds)], stdout=subprocess.PIPE, text=True
+    )
+    assert holder.stdout is not None and holder.stdout.readline().strip() == "held"
+    return holder
+
+
+def test_a_sweep_into_a_folder_held_by_another_run_is_refused(tmp_path: Path) -> None:
+    out = tmp_path / "out"
+    holder = _hold(out, 60)
+    try:
+        spec = tmp_path / "sweep.toml"
+        spec.write_text(SWEEP.replace("trials = 400", "trials = 2"))
+        rc, err = run("sweep", spec, "-o", out, "--workers", "0", "--no-plots")
+        assert rc == 2 and f"pid {holder.pid}" in err, err
+        assert sorted(p.name for p in out.iterdir()) == [".lock"]
+    finally:
+        holder.kill()
+        holder.communicate()
+
+
+def test_the_writes_of_measure_wait_for_the_run_holding_the_folder(tmp_path: Path) -> None:
+    """``measure`` takes the folder's lock with ``wait``: a second run's files come after
+    the first one's, never mixed with them."""
+    from boresim.dataset import folder_lock
+
+    out = tmp_path / "out"
+    holder = _hold(out, 2.0)
+    t0 = time.monotonic()
+    with folder_lock(out, wait=True):
+        waited = time.monotonic() - t0
+    holder.communicate()
+    assert waited > 1.0

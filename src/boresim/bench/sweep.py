@@ -283,8 +283,20 @@ def run_sweep(
     on_part : called with the part file name after each part is written (tests use it to
         interrupt a sweep).
     """
+    from boresim.dataset import folder_lock
+
     out = Path(out_dir)
-    out.mkdir(parents=True, exist_ok=True)
+    with folder_lock(out):  # a second run on this folder is refused with this one's pid
+        return _run_sweep(spec, out, executor, progress, on_part)
+
+
+def _run_sweep(
+    spec: SweepSpec,
+    out: Path,
+    executor: Executor | None,
+    progress: Progress | None,
+    on_part: Callable[[str], None] | None,
+) -> SweepRun:
     _manifest(spec, out)
     parts = out / "parts"
     parts.mkdir(exist_ok=True)

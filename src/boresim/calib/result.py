@@ -168,7 +168,7 @@ def read_camera(path: str | os.PathLike[str], method: str | None = None) -> Came
         raise CameraFileError(f"{p}: not a JSON camera calibration ({err})") from None
     if not isinstance(d, dict):
         raise CameraFileError(f"{p}: a camera calibration file holds a JSON object")
-    results = d.get("results") if isinstance(d.get("results"), dict) else {}
+    results: dict[str, Any] = d["results"] if isinstance(d.get("results"), dict) else {}
     block = results.get(method) if method else d.get("camera")
     if not isinstance(block, dict) or not block.get("ok", True) or "K" not in block:
         what = f"results.{method}" if method else "camera"

@@ -107,15 +107,17 @@ class CheckReport:
     frames: list[FrameCheck] = field(default_factory=list)
     #: False when the dataset has no ``truth/`` (a real rig's, or deleted): files only
     has_truth: bool = True
+    #: problems of the dataset as a whole (``Dataset.problems``: rig.json, frames.json)
+    problems: list[str] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
-        return all(f.ok for f in self.frames)
+        return not self.problems and all(f.ok for f in self.frames)
 
     @property
     def failures(self) -> list[str]:
         """One line per figure past its threshold or file problem, naming the frame."""
-        out = []
+        out = list(self.problems)
         for fc in self.frames:
             out += [f"{fc.frame_id}: {p}" for p in fc.problems]
             out += [
@@ -174,6 +176,7 @@ class CheckReport:
             "dataset": str(self.root),
             "ok": self.ok,
             "truth": self.has_truth,
+            "problems": self.problems,
             "frames": [
                 {
                     "id": f.frame_id,
@@ -217,6 +220,11 @@ def check_dataset(root: str | Path, progress: Progress | None = None) -> CheckRe
     ds = _open(Path(root))
     truth_set = open_truth(root) if has_truth(root) else None
     report = CheckReport(Path(root), has_truth=truth_set is not None)
+    # what every command refuses (a damaged rig.json, two entries of one file, recorded
+    # fields of the wrong type); the image files are checked per frame below
+    report.problems = _dataset_problems(ds)
+    if not ds.frames:
+        report.problems.append(f"{ds.root / 'frames.json'}: the dataset has no frames")
     per_frame: dict[str, Callable[[files.Loaded, FrameCheck], None]] = {
         "checkerboard": check_checkerboard,
         "stripe": check_stripe,
@@ -289,6 +297,22 @@ def _open(root: Path) -> Dataset:
         ):
             raise
         return Dataset(root, header, rig, frames)
+
+
+def _dataset_problems(ds: Dataset) -> list[str]:
+    """``Dataset.problems`` of a dataset whose entries may be malformed (those are the
+    frames' problems, reported per frame)."""
+    if not all(isinstance(f, Mapping) and isinstance(f.get("id"), str) for f in ds.frames):
+        return []
+    ids = [f["id"] for f in ds.frames]
+    if len(set(ids)) != len(ids):
+        dup = sorted({i for i in ids if ids.count(i) > 1})
+        return [f"{ds.root / 'frames.json'}: duplicate frame ids {dup[:5]}"]
+    try:
+        return ds.problems(files=False)
+    except Exception as err:  # a problem the checks did not foresee: reported, not raised
+        log.debug("dataset problems", exc_info=True)
+        return [f"{ds.root}: could not be checked: {type(err).__name__}: {err}"]
 
 
 def guarded(check: Callable[[], None], frames: list[FrameCheck]) -> None:

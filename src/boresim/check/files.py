@@ -154,6 +154,14 @@ def load_frame(
     top = int(img.max())
     if top > 2**bit_depth - 1:
         fc.problems.append(f"{frame.get('file')}: value {top} above the {bit_depth}-bit range")
+    if img.dtype == np.uint8 and bit_depth > 8:
+        fc.problems.append(f"{frame.get('file')}: 8-bit image, the camera gives {bit_depth} bits")
+    read_noise = float((camera.get("noise_model") or {}).get("read_noise_e") or 0.0)
+    if read_noise > 0 and top == int(img.min()):
+        fc.problems.append(
+            f"{frame.get('file')}: constant image (every pixel {top}); a sensor with read "
+            "noise never gives one"
+        )
     truth: dict[str, NDArray[Any]] = {}
     ref = frame.get("arrays")
     if frame.get("kind") == "fringe" and frame.get("truth_frame") not in (None, frame.get("id")):

@@ -74,8 +74,8 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from boresim.calib import groove as G
-    from boresim.calib.result import CameraFileError, read_camera, write_json_atomic
-    from boresim.cli import StageFailure, UsageError
+    from boresim.calib.result import CameraFileError, read_camera
+    from boresim.cli import UsageError
     from boresim.dataset import DatasetError, open_dataset
     from boresim.provenance import result_header
 
@@ -100,8 +100,22 @@ def run(args: argparse.Namespace) -> int:
     }
     if not any(True for _ in ds.of_kind("stripe")):
         raise UsageError(f"{args.dataset}: the dataset has no stripe frames to measure")
-    if info["kind"] == "rifled_bore":
-        return _run_rifled(args, ds, out, camera, plane, head)
+    from boresim.dataset import folder_lock
+
+    # one run writes the folder at a time: its PLY, JSON and PNG are one run's
+    with folder_lock(out, wait=True):
+        if info["kind"] == "rifled_bore":
+            return _run_rifled(args, ds, out, camera, plane, head)
+        return _run_cylinder(args, ds, out, camera, cal, plane, head)
+
+
+def _run_cylinder(
+    args: argparse.Namespace, ds: Any, out: Any, camera: Any, cal: Any, plane: Any, head: Any
+) -> int:
+    from boresim.calib import groove as G
+    from boresim.calib.result import write_json_atomic
+    from boresim.cli import StageFailure
+
     m = G.measure_cylinder(ds, camera, cal, plane, args.method)
     if not isinstance(m, G.CylinderMeasurement):
         raise StageFailure(f"{args.dataset}: {m.reason}")
