@@ -22,6 +22,11 @@ from typing import Any
 #: independent of spp (Mitsuba renders the samples of a pixel in passes)
 RENDER_FIXED_BYTES = 250e6
 RENDER_BYTES_PER_FILM_SAMPLE = 75.0
+#: a fringe frame's projector texture (DMD pixels × 2² texels, ``render.fringe``): 796 MB
+#: and 9.6 GB peak for a 1024×768 and a 4096×3072 DMD (one pose, quarter-size camera):
+#: ≈ 186 B per texel
+PROJECTOR_TEXTURE_OVERSAMPLE = 2
+RENDER_BYTES_PER_TEXEL = 190.0
 #: share of the budget a run may plan to use (the rest: the writer's copies, the OS)
 BUDGET_SHARE = 0.8
 
@@ -69,7 +74,11 @@ def render_memory_bytes(scene: Any) -> float:
     """Estimated peak memory of rendering one frame of ``scene`` (bytes)."""
     w, h = scene.camera.image_size
     os_ = scene.render.oversample
-    return RENDER_FIXED_BYTES + RENDER_BYTES_PER_FILM_SAMPLE * w * h * os_ * os_
+    need = RENDER_FIXED_BYTES + RENDER_BYTES_PER_FILM_SAMPLE * w * h * os_ * os_
+    if getattr(scene, "projector", None) is not None:
+        pw, ph = scene.projector.resolution
+        need += RENDER_BYTES_PER_TEXEL * pw * ph * PROJECTOR_TEXTURE_OVERSAMPLE**2
+    return need
 
 
 def _gib(x: float) -> str:
@@ -84,6 +93,22 @@ def check_render(scene: Any) -> None:
     need = render_memory_bytes(scene)
     budget = memory_budget_bytes()
     if need > BUDGET_SHARE * budget:
+        if getattr(scene, "projector", None) is not None:
+            pw, ph = scene.projector.resolution
+            texture = RENDER_BYTES_PER_TEXEL * pw * ph * PROJECTOR_TEXTURE_OVERSAMPLE**2
+            if texture > need / 2:
+                raise SceneError(
+                    [
+                        (
+                            "projector.resolution",
+                            [pw, ph],
+                            f"a fringe frame needs about {_gib(need)} of memory (the "
+                            f"projector's texture {_gib(texture)}), {_gib(budget)} is "
+                            f"available: lower projector.resolution (or set {ENV_MEMORY} on "
+                            "a larger machine)",
+                        )
+                    ]
+                )
         w, h = scene.camera.image_size
         raise SceneError(
             [

@@ -250,3 +250,19 @@ def test_the_writes_of_measure_wait_for_the_run_holding_the_folder(tmp_path: Pat
         waited = time.monotonic() - t0
     holder.communicate()
     assert waited > 1.0
+
+
+def test_a_projector_too_large_for_the_memory_is_refused_naming_its_resolution(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.setenv("BORESIM_MEMORY_GB", "4")
+    rc, err = run(
+        "render",
+        SCENES / "seed2_projector_camera.toml",
+        "--set",
+        "projector.resolution=[8192, 6144]",
+        "-o",
+        tmp_path / "ds",
+    )
+    assert rc == 2 and "projector.resolution" in err and "GiB" in err, err
+    assert not (tmp_path / "ds").exists()
