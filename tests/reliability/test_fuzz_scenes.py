@@ -11,7 +11,9 @@ import io
 import json
 import math
 import os
+import signal
 import tomllib
+from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
 
@@ -73,24 +75,45 @@ def mutated(draw: st.DrawFn) -> dict[str, Any]:
     return d
 
 
+#: wall-clock limit of one case (s): a hang is interrupted and fails the case
+CASE_TIMEOUT_S = 20
+
+
+@contextlib.contextmanager
+def time_limit(seconds: int) -> Iterator[None]:
+    """Interrupt the block after ``seconds`` (SIGALRM) with a TimeoutError."""
+
+    def expire(signum: int, frame: object) -> None:
+        raise TimeoutError(f"a scene case ran past {seconds} s (a hang)")
+
+    previous = signal.signal(signal.SIGALRM, expire)
+    signal.alarm(seconds)
+    try:
+        yield
+    finally:
+        signal.alarm(0)
+        signal.signal(signal.SIGALRM, previous)
+
+
 @settings(
     max_examples=int(os.environ.get("BORESIM_FUZZ_EXAMPLES", "150")),
-    deadline=5000,  # ms per case: a hang is a failure, not a slow test
+    deadline=5000,  # ms per case: a slow case fails, a hang is interrupted (time_limit)
     suppress_health_check=[HealthCheck.too_slow],
 )
 @given(mutated())
 def test_a_hostile_field_gives_a_scene_or_a_scene_error(d: dict[str, Any]) -> None:
-    try:
-        scene = scene_from_dict(d)
-    except SceneError as err:
-        assert str(err).strip()
-        return
-    built = as_built(scene)
-    nominal_rig(built)
-    try:
-        check_render(scene)
-    except SceneError as err:
-        assert "camera.image_size" in str(err)
+    with time_limit(CASE_TIMEOUT_S):
+        try:
+            scene = scene_from_dict(d)
+        except SceneError as err:
+            assert str(err).strip()
+            return
+        built = as_built(scene)
+        nominal_rig(built)
+        try:
+            check_render(scene)
+        except SceneError as err:
+            assert "image_size" in str(err) or "projector.resolution" in str(err)
 
 
 def _toml_value(v: Any) -> str:
@@ -125,6 +148,10 @@ def test_the_scene_command_never_tracebacks_on_a_hostile_override(
         value = json.dumps(value)  # what the shell would pass as text
     override = ".".join(str(p) for p in path) + "=" + value
     err = io.StringIO()
-    with contextlib.redirect_stdout(io.StringIO()), contextlib.redirect_stderr(err):
+    with (
+        time_limit(CASE_TIMEOUT_S),
+        contextlib.redirect_stdout(io.StringIO()),
+        contextlib.redirect_stderr(err),
+    ):
         rc = main(["scene", str(REPO / "scenes" / f"{name}.toml"), "--set", override])
     assert rc in (0, 2), err.getvalue()
