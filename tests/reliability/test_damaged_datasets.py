@@ -642,3 +642,29 @@ def test_check_reports_a_damaged_rig_and_blank_images(
     assert rc == 1, err
     assert "part.bore_diameter_mm" in err, err
     assert "constant image" in err, err
+
+
+def test_a_folder_of_images_is_checked_whole_before_detection(
+    base: dict[str, Path], tmp_path: Path
+) -> None:
+    folder = tmp_path / "images"
+    folder.mkdir()
+    frames = [f for f in _frames(base["cb"])["frames"] if f.get("kind") == "checkerboard"]
+    for f in frames[:4]:
+        shutil.copy(base["cb"] / f["file"], folder / Path(f["file"]).name)
+    (folder / "junk.png").write_text("not an image")
+    small = _rewrite(folder / Path(frames[1]["file"]).name, lambda im: im[::2, ::2])
+    rc, err = run(
+        "calibrate",
+        "camera",
+        folder,
+        "--board",
+        "10x7",
+        "--square-mm",
+        "4",
+        "-o",
+        tmp_path / "c.json",
+    )
+    assert rc == 2, err
+    assert "2 problem(s)" in err and "junk.png" in err and small in err, err
+    assert not (tmp_path / "c.json").exists()

@@ -160,6 +160,29 @@ def _from_dataset(
     return LoadedObservations(obs, reports, {"dataset": root.name})
 
 
+def _check_image_files(files: list[Path]) -> None:
+    """Every image decodes and all have one size, else an InputError listing every problem
+    (``file: problem``) before any detection runs."""
+    import cv2
+
+    problems: list[str] = []
+    size: tuple[int, int] | None = None
+    for p in files:
+        img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED) if p.is_file() else None
+        if img is None:
+            problems.append(f"{p}: not a readable image (empty, truncated or not an image)")
+            continue
+        s = (int(img.shape[1]), int(img.shape[0]))
+        if size is None:
+            size = s
+        elif s != size:
+            problems.append(f"{p}: image is {s[0]}x{s[1]}, the first image is {size[0]}x{size[1]}")
+    if problems:
+        raise InputError(
+            f"{len(problems)} problem(s) in the images\n  " + "\n  ".join(problems[:20])
+        )
+
+
 def _from_images(
     root: Path, board: tuple[int, int] | None, square_mm: float | None, timeout_s: float | None
 ) -> LoadedObservations:
@@ -172,6 +195,7 @@ def _from_images(
     )
     if not files:
         raise InputError(f"{root}: no images ({', '.join(IMAGE_SUFFIXES)})")
+    _check_image_files(files)
     X = board_points(board, float(square_mm))
     objs: list[Array] = []
     imgs: list[Array] = []
