@@ -441,8 +441,9 @@ class Dataset:
         once instead of failing at the first: the rig's camera block (image size, bit
         depth, K and dist finite where given); each frames.json entry's recorded fields
         (kind, exposure, pose index, commanded stage) and that no two entries name one
-        file; each image inside the dataset, present, decoding, monochrome, of the
-        camera's size and within its bit depth (``files=False``: the files are left out).
+        file; each image inside the dataset, present, decoding (a colour file is read as
+        grey, as :meth:`image` does), of the camera's size and within its bit depth
+        (``files=False``: the files are left out).
         """
         from boresim.rig import rig_problems
 
