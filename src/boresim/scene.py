@@ -1119,9 +1119,9 @@ def save_scene(scene: Scene, path: str | Path) -> None:
     """Write a scene as TOML or JSON (by suffix), atomically."""
     path = Path(path)
     text = dumps_json(scene) if path.suffix == ".json" else dumps_toml(scene)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(text)
-    tmp.replace(path)
+    from boresim.dataset import atomic_write_bytes
+
+    atomic_write_bytes(path, text.encode())
 
 
 def _parse_value(text: str) -> Any:

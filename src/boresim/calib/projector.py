@@ -969,8 +969,6 @@ def reconstruct(
 
 def write_ply(path: str | Path, points: ArrayLike, values: ArrayLike | None = None) -> Path:
     """Write a binary little-endian PLY (float32 x y z [+ float32 value]) atomically."""
-    import os
-    import tempfile
 
     P = np.asarray(points, dtype=np.float32).reshape(-1, 3)
     cols = [("x", "<f4"), ("y", "<f4"), ("z", "<f4")]
@@ -988,17 +986,10 @@ def write_ply(path: str | Path, points: ArrayLike, values: ArrayLike | None = No
     ]
     head += [f"property float {n}" for n, _ in cols]
     head.append("end_header")
+    from boresim.dataset import atomic_write_bytes
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(("\n".join(head) + "\n").encode("ascii"))
-            f.write(rec.tobytes())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
+    atomic_write_bytes(path, ("\n".join(head) + "\n").encode("ascii") + rec.tobytes())
     return path
 
 

@@ -234,20 +234,20 @@ def write_opencv_yaml(path: str | os.PathLike[str], result: CalibrationResult) -
     (and the RMS) as an OpenCV FileStorage YAML file, written atomically."""
     import cv2
 
+    from boresim.dataset import atomic_write_bytes
+
     path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix or '.yaml'}")
-    fs = cv2.FileStorage(str(tmp), cv2.FILE_STORAGE_WRITE)
-    try:
-        fs.write("image_width", int(result.camera.image_size[0]))
-        fs.write("image_height", int(result.camera.image_size[1]))
-        fs.write("camera_matrix", np.asarray(result.camera.K, dtype=np.float64))
-        fs.write("distortion_coefficients", result.camera.dist.reshape(1, 5).astype(np.float64))
-        fs.write("avg_reprojection_error", float(result.rms_px))
-        fs.write("calibration_method", result.method)
-    finally:
-        fs.release()
-    os.replace(tmp, path)
+    # written in memory (the format from the suffix), then through the one atomic writer
+    fs = cv2.FileStorage(
+        f"camera{path.suffix or '.yaml'}", cv2.FILE_STORAGE_WRITE | cv2.FILE_STORAGE_MEMORY
+    )
+    fs.write("image_width", int(result.camera.image_size[0]))
+    fs.write("image_height", int(result.camera.image_size[1]))
+    fs.write("camera_matrix", np.asarray(result.camera.K, dtype=np.float64))
+    fs.write("distortion_coefficients", result.camera.dist.reshape(1, 5).astype(np.float64))
+    fs.write("avg_reprojection_error", float(result.rms_px))
+    fs.write("calibration_method", result.method)
+    atomic_write_bytes(path, fs.releaseAndGetString().encode())
     return path
 
 
