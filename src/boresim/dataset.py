@@ -142,7 +142,7 @@ def camera_from_json(d: Mapping[str, Any], where: str = "camera") -> CameraModel
 _HELD: dict[str, tuple[int, int]] = {}
 
 
-def lock_folder(root: str | Path, what: str = "written", wait: bool = False) -> int:
+def lock_folder(root: str | Path, wait: bool = False) -> int:
     """Hold an exclusive lock on the folder ``root`` (``root/.lock``, created with the
     folder; the holder's pid written in it) until :func:`unlock_folder`. Re-entrant within
     a process; another process holding it is waited for (``wait``) or refused with a
@@ -163,7 +163,7 @@ def lock_folder(root: str | Path, what: str = "written", wait: bool = False) -> 
         holder = os.read(fd, 64).decode(errors="replace").strip() or "?"
         os.close(fd)
         raise DatasetError(
-            f"{root} is being {what} by another run (pid {holder}); wait for it or choose "
+            f"{root} is being written by another run (pid {holder}); wait for it or choose "
             "another output folder"
         ) from None
     os.ftruncate(fd, 0)
@@ -188,9 +188,9 @@ def unlock_folder(root: str | Path) -> None:
 
 
 @contextmanager
-def folder_lock(root: str | Path, what: str = "written", wait: bool = False) -> Iterator[Path]:
+def folder_lock(root: str | Path, wait: bool = False) -> Iterator[Path]:
     """:func:`lock_folder` for the duration of a ``with`` block."""
-    lock_folder(root, what, wait)
+    lock_folder(root, wait)
     try:
         yield Path(root)
     finally:

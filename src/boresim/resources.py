@@ -70,15 +70,20 @@ def memory_budget_bytes() -> float:
     return min(limits) if limits else float("inf")
 
 
+def _texture_bytes(scene: Any) -> float:
+    """Peak memory of a fringe frame's projector texture (0 without a projector)."""
+    if scene.projector is None:
+        return 0.0
+    pw, ph = scene.projector.resolution
+    return RENDER_BYTES_PER_TEXEL * pw * ph * PROJECTOR_TEXTURE_OVERSAMPLE**2
+
+
 def render_memory_bytes(scene: Any) -> float:
     """Estimated peak memory of rendering one frame of ``scene`` (bytes)."""
     w, h = scene.camera.image_size
     os_ = scene.render.oversample
-    need = RENDER_FIXED_BYTES + RENDER_BYTES_PER_FILM_SAMPLE * w * h * os_ * os_
-    if getattr(scene, "projector", None) is not None:
-        pw, ph = scene.projector.resolution
-        need += RENDER_BYTES_PER_TEXEL * pw * ph * PROJECTOR_TEXTURE_OVERSAMPLE**2
-    return need
+    film = RENDER_BYTES_PER_FILM_SAMPLE * w * h * os_ * os_
+    return RENDER_FIXED_BYTES + film + _texture_bytes(scene)
 
 
 def _gib(x: float) -> str:
@@ -86,39 +91,28 @@ def _gib(x: float) -> str:
 
 
 def check_render(scene: Any) -> None:
-    """Refuse (:class:`~boresim.scene.SceneError` naming the fields to change) a scene
-    whose render would not fit in memory."""
+    """Refuse (:class:`~boresim.scene.SceneError` naming the field to change, the larger
+    of the camera film and the projector texture) a scene whose render would not fit in
+    memory."""
     from boresim.scene import SceneError
 
     need = render_memory_bytes(scene)
     budget = memory_budget_bytes()
-    if need > BUDGET_SHARE * budget:
-        if getattr(scene, "projector", None) is not None:
-            pw, ph = scene.projector.resolution
-            texture = RENDER_BYTES_PER_TEXEL * pw * ph * PROJECTOR_TEXTURE_OVERSAMPLE**2
-            if texture > need / 2:
-                raise SceneError(
-                    [
-                        (
-                            "projector.resolution",
-                            [pw, ph],
-                            f"a fringe frame needs about {_gib(need)} of memory (the "
-                            f"projector's texture {_gib(texture)}), {_gib(budget)} is "
-                            f"available: lower projector.resolution (or set {ENV_MEMORY} on "
-                            "a larger machine)",
-                        )
-                    ]
-                )
-        w, h = scene.camera.image_size
-        raise SceneError(
-            [
-                (
-                    "camera.image_size",
-                    [w, h],
-                    f"a frame at render.oversample = {scene.render.oversample} needs about "
-                    f"{_gib(need)} of memory, {_gib(budget)} is available: lower "
-                    "camera.image_size or render.oversample (or set "
-                    f"{ENV_MEMORY} on a larger machine)",
-                )
-            ]
+    if need <= BUDGET_SHARE * budget:
+        return
+    texture = _texture_bytes(scene)
+    larger = f"(or set {ENV_MEMORY} on a larger machine)"
+    if texture > need / 2:
+        field, value = "projector.resolution", list(scene.projector.resolution)
+        why = (
+            f"a fringe frame needs about {_gib(need)} of memory (the projector's texture "
+            f"{_gib(texture)}), {_gib(budget)} is available: lower projector.resolution " + larger
         )
+    else:
+        field, value = "camera.image_size", list(scene.camera.image_size)
+        why = (
+            f"a frame at render.oversample = {scene.render.oversample} needs about "
+            f"{_gib(need)} of memory, {_gib(budget)} is available: lower camera.image_size "
+            "or render.oversample " + larger
+        )
+    raise SceneError([(field, value, why)])

@@ -39,6 +39,7 @@ SCHEMA_VERSION = 1
 PosFloat = Annotated[float, Field(gt=0)]
 NonNegFloat = Annotated[float, Field(ge=0)]
 Vec2 = tuple[float, float]
+Vec3 = tuple[float, float, float]
 #: one side of a camera image or a projector's DMD (px)
 ImageSide = Annotated[int, Field(gt=0, le=16384)]
 #: an as-built tolerance bound (mm, degrees): a bound past these is no longer a tolerance
@@ -48,7 +49,6 @@ ToleranceDeg = Annotated[float, Field(ge=0, le=10)]
 MAX_STATIONS = 10000
 #: ``auto`` or a Mitsuba variant name (scalar_/llvm_/cuda_ [ad_] mono|rgb|spectral ...)
 VARIANT_PATTERN = r"^(auto|(scalar|llvm|cuda)(_ad)?_(mono|rgb|spectral)(_polarized)?(_double)?)$"
-Vec3 = tuple[float, float, float]
 
 
 class SceneError(ValueError):

@@ -60,10 +60,18 @@ def board_tilts_deg(obs: Observations) -> list[float]:
     return out
 
 
-def degeneracy(obs: Observations, method: str) -> str | None:
+def degeneracy(
+    obs: Observations,
+    method: str,
+    *,
+    homographies: list[Array] | None = None,
+    min_spread_deg: float = tol.MIN_NORMAL_SPREAD_DEG,
+) -> str | None:
     """Why the (cleaned) views cannot calibrate a camera with ``method`` (``zhang``,
-    ``opencv``: parallel board planes; ``tsai``: fronto-parallel boards; all: too small a
-    share of the image covered), or None. A degenerate set gives a failure, never a number.
+    ``opencv``: board normals spread < ``min_spread_deg``; ``tsai``: fronto-parallel
+    boards; all: too small a share of the image covered), or None. A degenerate set gives
+    a failure, never a number. ``homographies``: the views' plane-to-image homographies,
+    when the caller has them already.
     """
     cov = image_coverage(obs)
     if cov < tol.MIN_IMAGE_COVERAGE:
@@ -75,15 +83,15 @@ def degeneracy(obs: Observations, method: str) -> str | None:
     if not obs.is_planar:
         return None
     if method in ("zhang", "opencv") and obs.n_views >= 2:
-        Hs = [
+        Hs = homographies or [
             homography_dlt(X[:, :2], q)
             for X, q in zip(obs.object_points, obs.image_points, strict=True)
         ]
         spread = normal_spread_deg(Hs, obs.image_size)
-        if spread < tol.MIN_NORMAL_SPREAD_DEG:
+        if spread < min_spread_deg:
             return (
                 f"degenerate poses: board planes are (nearly) parallel "
-                f"(normal spread {spread:.2f}° < {tol.MIN_NORMAL_SPREAD_DEG}°)"
+                f"(normal spread {spread:.2f}° < {min_spread_deg}°)"
             )
     if method == "tsai":
         tilt = max(board_tilts_deg(obs), default=0.0)
@@ -120,11 +128,11 @@ def clean_observations(obs: Observations) -> tuple[Observations, list[str]]:
                 f"(< {tol.MIN_POINTS_PER_VIEW})"
             )
             continue
-        Xo, qo = X[ok], q[ok]
-        if _is_line(Xo) or _is_line(qo):
+        line = "target" if _is_line(X[ok]) else "image" if _is_line(q[ok]) else None
+        if line:
             notes.append(
-                f"view {obs.view_ids[i]} dropped: its {'target' if _is_line(Xo) else 'image'} "
-                "points lie on a line (no plane to calibrate from)"
+                f"view {obs.view_ids[i]} dropped: its {line} points lie on a line "
+                "(no plane to calibrate from)"
             )
             continue
         keep.append(i)

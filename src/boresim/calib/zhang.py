@@ -148,20 +148,12 @@ def calibrate_zhang(
         )
     if not obs.is_planar:
         return CalibrationFailure("zhang", "target points are not planar (z != 0)", obs)
-    if why := degeneracy(obs, "zhang"):
-        return CalibrationFailure("zhang", why, obs)
     Hs = [
         homography_dlt(X[:, :2], q)
         for X, q in zip(obs.object_points, obs.image_points, strict=True)
     ]
-    spread = normal_spread_deg(Hs, obs.image_size)
-    if spread < min_normal_spread_deg:
-        return CalibrationFailure(
-            "zhang",
-            f"degenerate poses: board planes are (nearly) parallel "
-            f"(normal spread {spread:.2f}° < {min_normal_spread_deg}°)",
-            obs,
-        )
+    if why := degeneracy(obs, "zhang", homographies=Hs, min_spread_deg=min_normal_spread_deg):
+        return CalibrationFailure("zhang", why, obs)
     K = intrinsics_closed_form(Hs, obs.image_size, zero_skew=flags.fix_skew)
     if isinstance(K, str):
         return CalibrationFailure("zhang", K, obs)
@@ -173,7 +165,10 @@ def calibrate_zhang(
     )
     if flags.fix_skew:
         intr0[4] = 0.0
-    info = {"closed_form": intr0.tolist(), "normal_spread_deg": spread}
+    info = {
+        "closed_form": intr0.tolist(),
+        "normal_spread_deg": normal_spread_deg(Hs, obs.image_size),
+    }
     if 2 * obs.n_points <= int(free.sum()) + 6 * obs.n_views:
         return CalibrationFailure("zhang", "fewer residuals than parameters", obs)
     sol = bundle_adjust(obs, intr0, np.array([pose_vector(T) for T in poses]), free)

@@ -66,15 +66,10 @@ def run(args: argparse.Namespace) -> int:
         and G.part_info(ds)["kind"] == "calibration_cylinder"
     ]
     unused = [str(ds.root) for ds in dss if ds not in lp_sets and ds not in cyl_sets]
-    if unused and (lp_sets or cyl_sets):
+    if unused:
         raise UsageError(
-            f"{', '.join(unused)}: no light_plane frames and no stripe frames of a "
-            "calibration cylinder; nothing of it would be used"
-        )
-    if not lp_sets and not cyl_sets:
-        raise UsageError(
-            f"{', '.join(str(d) for d in args.datasets)}: calibrate laser needs light_plane "
-            "frames (step target) or stripe frames of a calibration cylinder"
+            f"{', '.join(unused)}: calibrate laser needs light_plane frames (step target) or "
+            "stripe frames of a calibration cylinder; this has neither"
         )
     con = console()
     payload: dict[str, Any] = {

@@ -47,7 +47,7 @@ def run(args: argparse.Namespace) -> int:
     from boresim.dataset import DatasetError, open_dataset
 
     try:
-        open_dataset(args.dataset, validate=True)  # every file checked before any work
+        ds = open_dataset(args.dataset, validate=True)  # every file checked before any work
     except DatasetError as err:
         raise UsageError(str(err)) from None
     try:
@@ -67,13 +67,16 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError(f"{args.calibration}: not a projector calibration ({err})") from None
     if T_cp.shape != (4, 4):
         raise UsageError(f"{args.calibration}: selected.T_cam_proj must be a 4x4 matrix")
-    for name, v in (("camera", cam), ("projector", prj), ("T_cam_proj", T_cp)):
-        arrays = (v,) if isinstance(v, np.ndarray) else (v.K, v.dist)
+    for name, arrays in (
+        ("camera", (cam.K, cam.dist)),
+        ("projector", (prj.K, prj.dist)),
+        ("T_cam_proj", (T_cp,)),
+    ):
         if not all(np.all(np.isfinite(a)) for a in arrays):
             raise UsageError(f"{args.calibration}: selected.{name} is not finite")
     from boresim.commands import check_camera_fits
 
-    check_camera_fits(cam, args.calibration, [open_dataset(args.dataset)])
+    check_camera_fits(cam, args.calibration, [ds])
     source = f"calibration {args.calibration}"
     corrs, poses = pj.decode_dataset(args.dataset, phase=args.phase)
     if not corrs:
