@@ -27,6 +27,7 @@ import numpy as np
 from boresim.calib import fringe as F
 from boresim.calib import projector as PJ
 from boresim.calib.observations import Observations, board_points
+from boresim.geom import Cylinder, Plane, Sphere
 from boresim.transforms import apply, invert
 
 T = 32.0
@@ -51,7 +52,7 @@ def blur_curve(sigmas: list[float]) -> dict[str, list[float]]:
 
 def camera_blur_curve(sigmas: list[float], scale: int) -> dict[str, list[float]]:
     cam, proj, Tcp = PJ.seed2_rig(scale)
-    plane = F.Plane.from_pose(PJ.seed2_board_pose(3))
+    plane = Plane.from_pose(PJ.seed2_board_pose(3))
     specs = [F.PatternSpec("trapezoidal", "x", T), F.PatternSpec("sinusoidal", "x", T, 4)]
     out: dict[str, list[float]] = {"trap": [], "sin4": [], "px_per_period": []}
     for s in sigmas:
@@ -127,7 +128,7 @@ def calibration(scale: int, n_views: int, corner_sigma: float) -> None:
             cam,
             proj,
             Tcp,
-            F.Plane.from_pose(Tct),
+            Plane.from_pose(Tct),
             specs,
             rng,
             albedo=F.checker_albedo(Tct, 15.0),
@@ -209,9 +210,9 @@ def surfaces(scale: int) -> None:
         F.PatternSpec(k, a, T, n_steps=4) for k in ("trapezoidal", "sinusoidal") for a in "xy"
     ] + [F.PatternSpec("gray", a, n_bits=10) for a in "xy"]
     surfs = {
-        "plane": F.Plane.from_pose(PJ.seed2_board_pose(3)),
-        "sphere R50": F.Sphere((40.0, 65.0, 420.0), 50.0),
-        "cylinder R40": F.Cylinder((40.0, 65.0, 440.0), (0.0, 1.0, 0.0), 40.0, 60.0),
+        "plane": Plane.from_pose(PJ.seed2_board_pose(3)),
+        "sphere R50": Sphere((40.0, 65.0, 420.0), 50.0),
+        "cylinder R40": Cylinder((40.0, 65.0, 440.0), (0.0, 1.0, 0.0), 40.0, 60.0),
     }
     print(
         "\n5. reconstruction (true calibration, sensor of the seed 2 preset: ~8000 e− at white,"

@@ -31,6 +31,7 @@ import numpy as np
 from boresim.calib import fringe as F
 from boresim.calib import projector as PJ
 from boresim.camera import CameraModel
+from boresim.geom import Cylinder, Plane, Sphere
 from boresim.render.frames import FrameSpec
 from boresim.render.fringe import CylinderObject, FringeSource, SphereObject, pattern_frames
 from boresim.render.noise import apply_sensor_noise
@@ -163,16 +164,16 @@ def surfaces(args: argparse.Namespace, variant: str) -> None:
         c_T = np.asarray(sel["T_cam_proj"], dtype=np.float64)
         calibs.append(("calibrated", model(sel["camera"]), model(sel["projector"]), c_T))
     objs: list[tuple[str, Any, Any]] = [
-        ("plane", None, F.Plane.from_pose(T_ct)),
+        ("plane", None, Plane.from_pose(T_ct)),
         (
             "sphere R50",
             SphereObject((0.0, 0.0, 0.0), 50.0),
-            F.Sphere((T_ct[0, 3], T_ct[1, 3], T_ct[2, 3]), 50.0),
+            Sphere((T_ct[0, 3], T_ct[1, 3], T_ct[2, 3]), 50.0),
         ),
         (
             "cylinder R40",
             CylinderObject((0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 40.0, 60.0),
-            F.Cylinder((T_ct[0, 3], T_ct[1, 3], T_ct[2, 3]), (0.0, 1.0, 0.0), 40.0, 60.0),
+            Cylinder((T_ct[0, 3], T_ct[1, 3], T_ct[2, 3]), (0.0, 1.0, 0.0), 40.0, 60.0),
         ),
     ]
     print(

@@ -12,6 +12,7 @@ import numpy as np
 from boresim.calib import fringe as F
 from boresim.calib import projector as PJ
 from boresim.calib.observations import board_points
+from boresim.geom import Plane
 from boresim.transforms import apply, euler_xyz_deg, rotvec
 
 from .conftest import draw_checkerboard, make_writer
@@ -75,7 +76,7 @@ def write_fringe_dataset(root: Path, n_poses: int, rng: np.random.Generator) -> 
             CAM,
             PROJ,
             T_CP,
-            F.Plane.from_pose(T),
+            Plane.from_pose(T),
             specs,
             rng,
             signal_dn=800.0,

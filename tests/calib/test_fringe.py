@@ -14,6 +14,7 @@ from hypothesis import strategies as st
 
 from boresim.calib import fringe as F
 from boresim.calib import projector as PJ
+from boresim.geom import Plane
 
 T = 32.0
 TRAP_BLUR_ANCHOR = {1.0: 0.04, 2.0: 0.16, 3.0: 0.22}  # % of period RMS, docs/anchors.md
@@ -128,7 +129,7 @@ def board_fringe() -> F.SyntheticFringe:
         CAM,
         PROJ,
         T_CP,
-        F.Plane.from_pose(T_ct),
+        Plane.from_pose(T_ct),
         SPECS,
         np.random.default_rng(7),
         albedo=F.checker_albedo(T_ct, 15.0),
@@ -178,7 +179,7 @@ def test_temporal_unwrapping() -> None:
         CAM,
         PROJ,
         T_CP,
-        F.Plane.from_pose(PJ.seed2_board_pose(1)),
+        Plane.from_pose(PJ.seed2_board_pose(1)),
         specs,
         np.random.default_rng(1),
         **SENSOR,
@@ -196,7 +197,7 @@ def test_single_period_six_patterns() -> None:
         CAM,
         PROJ,
         T_CP,
-        F.Plane.from_pose(PJ.seed2_board_pose(1)),
+        Plane.from_pose(PJ.seed2_board_pose(1)),
         specs,
         np.random.default_rng(2),
         **SENSOR,
@@ -214,7 +215,7 @@ def test_ambiguous_period_is_a_failure() -> None:
         CAM,
         PROJ,
         T_CP,
-        F.Plane.from_pose(PJ.seed2_board_pose(1)),
+        Plane.from_pose(PJ.seed2_board_pose(1)),
         SPECS[:2],
         np.random.default_rng(2),
         **SENSOR,

@@ -19,13 +19,14 @@ from hypothesis import strategies as st
 
 from boresim.calib import lightplane as LP
 from boresim.camera import CameraModel
+from boresim.geom import Plane
 from boresim.transforms import apply, euler_xyz_deg, make_T
 
 CAM = CameraModel.from_params(
     (1392, 1040), 1970.478, 1973.91, 666.158, 543.303, 0.0, (-0.091, 0.168, 0.0, 0.0, 0.0)
 )
 PHI = math.radians(30.0)
-PLANE = LP.Plane(np.array([math.cos(PHI), 0.0, math.sin(PHI)]), math.sin(PHI) * 200.0)
+PLANE = Plane(np.array([math.cos(PHI), 0.0, math.sin(PHI)]), math.sin(PHI) * 200.0)
 ROWS = LP.step_target_rows(3, 4, 4.0, 10.0, 5.0)
 FACES = [((k - 0.5) * 10.0, (k + 0.5) * 10.0) for k in range(3)]
 

@@ -17,6 +17,7 @@ from boresim.calib import fringe as F
 from boresim.calib import projector as PJ
 from boresim.calib.observations import Observations, board_points
 from boresim.camera import CameraModel
+from boresim.geom import Cylinder, Plane, Sphere
 from boresim.transforms import apply, invert
 
 CAM, PROJ, T_CP = PJ.seed2_rig(4)
@@ -54,7 +55,7 @@ def _views(noise: bool, seed: int) -> Views:
             CAM,
             PROJ,
             T_CP,
-            F.Plane.from_pose(T),
+            Plane.from_pose(T),
             SPECS,
             rng,
             albedo=F.checker_albedo(T, SQUARE),
@@ -148,7 +149,7 @@ def test_triangulation_exact_with_projector_distortion() -> None:
     proj_d = CameraModel.from_params(
         (1024, 768), 2000.0, 2010.0, 515.0, 690.0, dist=(-0.08, 0.05, 0.001, -0.0007, 0.0)
     )
-    sphere = F.Sphere((40.0, 65.0, 420.0), 50.0)
+    sphere = Sphere((40.0, 65.0, 420.0), 50.0)
     uv, P, mask, _ = F.surface_truth(CAM, proj_d, T_CP, sphere)
     vv, uu = np.nonzero(mask)
     q = np.stack([uu, vv], 1).astype(float)
@@ -161,9 +162,9 @@ def test_triangulation_exact_with_projector_distortion() -> None:
 
 
 SURFACES = {
-    "plane": F.Plane.from_pose(PJ.seed2_board_pose(3)),
-    "sphere": F.Sphere((40.0, 65.0, 420.0), 50.0),
-    "cylinder": F.Cylinder((40.0, 65.0, 440.0), (0.0, 1.0, 0.0), 40.0, 60.0),
+    "plane": Plane.from_pose(PJ.seed2_board_pose(3)),
+    "sphere": Sphere((40.0, 65.0, 420.0), 50.0),
+    "cylinder": Cylinder((40.0, 65.0, 440.0), (0.0, 1.0, 0.0), 40.0, 60.0),
 }
 
 

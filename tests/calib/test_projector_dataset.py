@@ -16,6 +16,7 @@ import pytest
 
 from boresim.calib import fringe as F
 from boresim.calib import projector as PJ
+from boresim.geom import Plane
 
 from .fringe_data import write_fringe_dataset
 
@@ -74,7 +75,7 @@ def test_calibrate_projector_command(
         == 0
     )
     pts = PJ.read_ply(ply)
-    plane = F.Plane.from_pose(PJ.seed2_board_pose(1))
+    plane = Plane.from_pose(PJ.seed2_board_pose(1))
     assert len(pts) > 1000
     assert np.sqrt(np.mean(plane.distance(pts) ** 2)) < 0.5  # mm, estimated calibration
     assert "distance to the true plane" in capsys.readouterr().out

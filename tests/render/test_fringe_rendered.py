@@ -17,6 +17,7 @@ from scipy import ndimage
 
 from boresim.calib import fringe as F
 from boresim.calib import projector as PJ
+from boresim.geom import Cylinder, Plane, Sphere
 from boresim.render.frames import FrameSpec
 from boresim.render.fringe import (
     CylinderObject,
@@ -136,10 +137,10 @@ def test_object_truth_matches_calib_surfaces() -> None:
     c = tuple(float(v) for v in T[:3, 3])
     cam, proj = sc.camera.model(), sc.projector.model()
     for obj, surf in (
-        (SphereObject((0.0, 0.0, 0.0), 50.0), F.Sphere(c, 50.0)),  # type: ignore[arg-type]
+        (SphereObject((0.0, 0.0, 0.0), 50.0), Sphere(c, 50.0)),  # type: ignore[arg-type]
         (
             CylinderObject((0.0, 0.0, 0.0), (0.0, 1.0, 0.0), 40.0, 60.0),
-            F.Cylinder(c, tuple(T[:3, 1]), 40.0, 60.0),  # type: ignore[arg-type]
+            Cylinder(c, tuple(T[:3, 1]), 40.0, 60.0),  # type: ignore[arg-type]
         ),
     ):
         mine = object_truth(cam, sc.projector, T, obj)
@@ -176,7 +177,7 @@ def test_rendered_plane_rms_from_phase_noise(variant: str) -> None:
     cam, proj, T_cp = sc.camera.model(), sc.projector.model(), sc.projector.T_cam_proj.matrix()
     vv, uu = np.nonzero(m)
     q = np.stack([uu, vv], 1).astype(np.float64)
-    plane = F.Plane.from_pose(POSE.matrix())
+    plane = Plane.from_pose(POSE.matrix())
     P = PJ.triangulate_column(cam, proj, T_cp, q, ax.coord[m])
     d = plane.distance(P)
     rms_um = 1000 * float(np.sqrt(np.mean(d**2)))

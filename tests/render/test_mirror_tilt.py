@@ -24,9 +24,9 @@ import numpy as np
 import pytest
 
 from boresim.calib import groove as G
-from boresim.calib.lightplane import Plane
 from boresim.dataset import open_dataset
 from boresim.evaluate.truth import open_truth
+from boresim.geom import Plane
 from boresim.render.pipeline import render_dataset
 from boresim.render.probe import sheet_planes_probe, working_distance_mm
 from boresim.scene import Scene, load_scene, scene_from_dict, scene_to_dict, with_image_scale

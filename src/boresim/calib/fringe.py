@@ -43,13 +43,14 @@ import logging
 import math
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass, field
-from typing import Any, Literal, Protocol
+from typing import Any, Literal
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from boresim.calib.failure import Failure
 from boresim.camera import CameraModel
+from boresim.geom import Surface
 from boresim.transforms import apply, apply_dir, invert
 
 Array = NDArray[np.float64]
@@ -944,120 +945,6 @@ def decode_correspondence(
     if isinstance(v, FringeFailure):
         return v
     return combine_axes(u, v, projector_size, edge_px=edge_px)
-
-
-# --------------------------------------------------------------------------- surfaces
-
-
-class Surface(Protocol):
-    """An analytic surface in the camera frame (mm)."""
-
-    def intersect(self, origins: Array, dirs: Array) -> Array:
-        """Ray parameter t ≥ 0 of the first hit (N,), NaN for a miss (dirs unit)."""
-        ...
-
-    def distance(self, points: Array) -> Array:
-        """Signed distance (N,) of points to the surface, mm."""
-        ...
-
-    def normal(self, points: Array) -> Array:
-        """Unit normals (N, 3) at points on the surface."""
-        ...
-
-
-@dataclass(frozen=True)
-class Plane:
-    """Plane ``n·p = d`` (camera frame, mm); ``n`` unit."""
-
-    n: tuple[float, float, float]
-    d: float
-
-    @classmethod
-    def from_pose(cls, T_cam_target: ArrayLike) -> Plane:
-        """The z = 0 plane of a target frame."""
-        T = np.asarray(T_cam_target, dtype=np.float64)
-        n = T[:3, 2]
-        return cls((float(n[0]), float(n[1]), float(n[2])), float(n @ T[:3, 3]))
-
-    def intersect(self, origins: Array, dirs: Array) -> Array:
-        n = np.asarray(self.n)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (self.d - origins @ n) / (dirs @ n)
-        return np.where(t > 0, t, np.nan)
-
-    def distance(self, points: Array) -> Array:
-        return np.asarray(points @ np.asarray(self.n) - self.d)
-
-    def normal(self, points: Array) -> Array:
-        return np.broadcast_to(np.asarray(self.n, dtype=np.float64), points.shape).copy()
-
-
-@dataclass(frozen=True)
-class Sphere:
-    """Sphere of ``radius_mm`` about ``centre`` (camera frame, mm); the near side is seen."""
-
-    centre: tuple[float, float, float]
-    radius_mm: float
-
-    def intersect(self, origins: Array, dirs: Array) -> Array:
-        oc = origins - np.asarray(self.centre)
-        b = np.sum(oc * dirs, axis=-1)
-        c = np.sum(oc * oc, axis=-1) - self.radius_mm**2
-        disc = b * b - c
-        with np.errstate(invalid="ignore"):
-            t = -b - np.sqrt(disc)
-        return np.where((disc >= 0) & (t > 0), t, np.nan)
-
-    def distance(self, points: Array) -> Array:
-        return np.asarray(
-            np.linalg.norm(points - np.asarray(self.centre), axis=-1) - self.radius_mm
-        )
-
-    def normal(self, points: Array) -> Array:
-        d = points - np.asarray(self.centre)
-        return np.asarray(d / np.linalg.norm(d, axis=-1, keepdims=True))
-
-
-@dataclass(frozen=True)
-class Cylinder:
-    """Cylinder of ``radius_mm`` about the line ``point + s·axis`` (camera frame), limited to
-    ``|s| ≤ half_length_mm``; the outside (convex side) is seen."""
-
-    point: tuple[float, float, float]
-    axis: tuple[float, float, float]
-    radius_mm: float
-    half_length_mm: float = 1e9
-
-    def _a(self) -> Array:
-        a = np.asarray(self.axis, dtype=np.float64)
-        return np.asarray(a / np.linalg.norm(a))
-
-    def intersect(self, origins: Array, dirs: Array) -> Array:
-        a = self._a()
-        oc = origins - np.asarray(self.point)
-        dp = dirs - np.outer(dirs @ a, a)
-        op = oc - np.outer(oc @ a, a)
-        A = np.sum(dp * dp, axis=-1)
-        B = np.sum(dp * op, axis=-1)
-        C = np.sum(op * op, axis=-1) - self.radius_mm**2
-        disc = B * B - A * C
-        with np.errstate(invalid="ignore", divide="ignore"):
-            t = (-B - np.sqrt(disc)) / A
-            s = (oc + t[:, None] * dirs) @ a
-            ok = (disc >= 0) & (t > 0) & (np.abs(s) <= self.half_length_mm)
-        return np.where(ok, t, np.nan)
-
-    def distance(self, points: Array) -> Array:
-        a = self._a()
-        d = points - np.asarray(self.point)
-        perp = d - np.outer(d @ a, a)
-        return np.asarray(np.linalg.norm(perp, axis=-1) - self.radius_mm)
-
-    def normal(self, points: Array) -> Array:
-        a = self._a()
-        d = points - np.asarray(self.point)
-        perp = d - np.outer(d @ a, a)
-        return np.asarray(perp / np.linalg.norm(perp, axis=-1, keepdims=True))
 
 
 # --------------------------------------------------------------------------- synthesis

@@ -40,8 +40,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from boresim.calib import laser_tolerances as tol
 from boresim.calib.failure import Failure
-from boresim.calib.lightplane import Plane
 from boresim.camera import CameraModel
+from boresim.geom import Plane
 from boresim.transforms import apply
 
 Array = NDArray[np.float64]

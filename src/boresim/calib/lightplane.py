@@ -38,6 +38,7 @@ from numpy.typing import ArrayLike, NDArray
 from boresim.calib import laser_tolerances as tol
 from boresim.calib.failure import Failure
 from boresim.camera import CameraModel, undistort_normalized
+from boresim.geom import Plane
 from boresim.transforms import apply, invert
 
 Array = NDArray[np.float64]
@@ -45,52 +46,6 @@ log = logging.getLogger(__name__)
 
 
 # --------------------------------------------------------------------------- planes
-
-
-@dataclass(frozen=True)
-class Plane:
-    """A plane ``n·X = d`` (n unit, d mm) in a named frame (default: the camera frame)."""
-
-    n: Array
-    d: float
-    frame: str = "cam"
-
-    @classmethod
-    def from_list(cls, nd: ArrayLike, frame: str = "cam") -> Plane:
-        """From ``[nx, ny, nz, d]`` (a result file's ``plane_cam``), normalised."""
-        v = np.asarray(nd, dtype=np.float64).reshape(4)
-        s = float(np.linalg.norm(v[:3]))
-        return cls(v[:3] / s, float(v[3] / s), frame)
-
-    def as_list(self) -> list[float]:
-        return [*map(float, self.n), float(self.d)]
-
-    def canonical(self) -> Plane:
-        """The same plane with ``d ≥ 0`` (the sign convention results use)."""
-        return self if self.d >= 0 else Plane(-self.n, -self.d, self.frame)
-
-    def distance(self, X: ArrayLike) -> Array:
-        """(N,) signed distance (mm) of points ``X`` (N, 3) from the plane."""
-        return np.asarray(np.asarray(X, dtype=np.float64) @ self.n - self.d)
-
-    def intersect_rays(self, rays: ArrayLike, origin: ArrayLike = (0.0, 0.0, 0.0)) -> Array:
-        """(N, 3) points where rays from ``origin`` along ``rays`` (N, 3) meet the plane (mm).
-
-        NaN for rays parallel to the plane or meeting it behind the origin.
-        """
-        r = np.asarray(rays, dtype=np.float64)
-        o = np.asarray(origin, dtype=np.float64)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            t = (self.d - o @ self.n) / (r @ self.n)
-        t = np.where(t > 0, t, np.nan)
-        return np.asarray(o + t[:, None] * r)
-
-    def transformed(self, T_a_b: ArrayLike, frame: str = "") -> Plane:
-        """This plane (in frame b) in frame a; ``T_a_b`` may be improper (a mirror image)."""
-        T_b_a = np.linalg.inv(np.asarray(T_a_b, dtype=np.float64))
-        n_a = T_b_a[:3, :3].T @ self.n
-        s = float(np.linalg.norm(n_a))
-        return Plane(n_a / s, float((self.d - self.n @ T_b_a[:3, 3]) / s), frame or self.frame)
 
 
 def plane_angle_rad(a: Plane, b: Plane) -> float:

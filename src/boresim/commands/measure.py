@@ -38,8 +38,8 @@ def _laser(path: str | None) -> tuple[Any, Any]:
     from pathlib import Path
 
     from boresim.calib import groove as G
-    from boresim.calib.lightplane import Plane
     from boresim.cli import UsageError
+    from boresim.geom import Plane
 
     if path is None:
         return None, None

@@ -19,6 +19,7 @@ from typing import Any
 import numpy as np
 
 from boresim.evaluate.truth import Truth
+from boresim.geom import Plane
 
 
 def _rms(x: Any) -> float:
@@ -42,7 +43,7 @@ def score_light_plane(block: dict[str, Any], truth: Truth) -> dict[str, Any]:
     ids = list((block.get("dots_px") or {}).keys())
     out: dict[str, Any] = {"dataset": truth.root.name}
     planes = [truth.frames[i].get("laser", {}).get("planes_cam") for i in ids]
-    true = LP.Plane.from_list(planes[0][0]) if planes and planes[0] else None
+    true = Plane.from_list(planes[0][0]) if planes and planes[0] else None
     errs = []
     for i, dots in (block.get("dots_px") or {}).items():
         if isinstance(dots, list):
@@ -54,7 +55,7 @@ def score_light_plane(block: dict[str, Any], truth: Truth) -> dict[str, Any]:
     if true is not None:
         out["true_plane_cam"] = true.canonical().as_list()
     if block.get("ok") and true is not None:
-        est = LP.Plane.from_list(block["plane_cam"])
+        est = Plane.from_list(block["plane_cam"])
         a = LP.plane_angle_rad(est, true)
         o = LP.plane_offset_error_mm(est, true)
         out.update(

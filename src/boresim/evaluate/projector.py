@@ -11,6 +11,7 @@ import numpy as np
 
 from boresim.camera import CameraModel
 from boresim.evaluate.truth import Truth
+from boresim.geom import Plane
 
 
 def true_projector(truth: Truth) -> tuple[CameraModel | None, Any]:
@@ -85,7 +86,6 @@ def decode_errors(corrs: dict[str, Any], truth: Truth) -> dict[int, dict[str, fl
 def score_cloud(cloud: Any, truth: Truth, frame_ids: list[str]) -> dict[str, float]:
     """A reconstructed cloud of one board pose (``frame_ids``: its fringe frames) against
     the true surface points and the true board plane (RMS, µm)."""
-    from boresim.calib import fringe as fr
 
     ref = next(
         (f for f in frame_ids if truth.frames.get(f, {}).get("truth_frame") in (None, f)), None
@@ -100,6 +100,6 @@ def score_cloud(cloud: Any, truth: Truth, frame_ids: list[str]) -> dict[str, flo
     d = np.linalg.norm(cloud.points[ok] - P[ok], axis=1)
     out = {"point_rms_um": 1e3 * float(np.sqrt(np.mean(d * d))), "plane_rms_um": float("nan")}
     if "T_cam_target" in meta:
-        dz = fr.Plane.from_pose(np.asarray(meta["T_cam_target"])).distance(cloud.points)
+        dz = Plane.from_pose(np.asarray(meta["T_cam_target"])).distance(cloud.points)
         out["plane_rms_um"] = 1e3 * float(np.sqrt(np.mean(dz * dz)))
     return out

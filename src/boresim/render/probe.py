@@ -40,6 +40,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from boresim.camera import CameraModel
+from boresim.geom import Plane, cylinder_exit
 from boresim.scene import Laser, Mirror, Probe, ProbePose
 from boresim.transforms import (
     Array,
@@ -225,27 +226,6 @@ def T_bore_probe(pose: ProbePose) -> Array:
 # --------------------------------------------------------------------------- planes
 
 
-@dataclass(frozen=True)
-class Plane:
-    """A plane ``n · p = d`` (n unit, mm) in a named frame."""
-
-    n: Array
-    d: float
-
-    def transformed(self, T_a_b: ArrayLike) -> Plane:
-        """This plane (given in frame b) expressed in frame a; ``T_a_b`` may be improper."""
-        T = np.asarray(T_a_b, dtype=np.float64)
-        # p_b = T_b_a p_a; n·(R' p_a + t') = d with T_b_a = [R' t']
-        Tba = np.linalg.inv(T)
-        n_a = Tba[:3, :3].T @ self.n
-        scale = float(np.linalg.norm(n_a))
-        return Plane(n_a / scale, float((self.d - self.n @ Tba[:3, 3]) / scale))
-
-    def as_list(self) -> list[float]:
-        """``[nx, ny, nz, d]``."""
-        return [*map(float, self.n), float(self.d)]
-
-
 def sheet_angles_rad(laser: Laser, working_distance_mm: float) -> Array:
     """(S,) angles of the sheets of a grating about the fan axis (rad).
 
@@ -289,28 +269,6 @@ def working_distance_mm(probe: Probe, wall_radius_mm: float) -> float:
 
 
 # --------------------------------------------------------------------------- tracing
-
-
-def cylinder_exit(o: ArrayLike, d: ArrayLike, radius_mm: float) -> NDArray[np.float64]:
-    """(N,) ray parameter where rays leave the cylinder ``x² + y² = R²`` (larger root).
-
-    Rays are in the cylinder's frame (axis = z); NaN where the ray misses it or exits
-    behind the origin.
-    """
-    o = np.atleast_2d(np.asarray(o, dtype=np.float64))
-    d = np.atleast_2d(np.asarray(d, dtype=np.float64))
-    a = d[:, 0] ** 2 + d[:, 1] ** 2
-    b = 2.0 * (o[:, 0] * d[:, 0] + o[:, 1] * d[:, 1])
-    c = o[:, 0] ** 2 + o[:, 1] ** 2 - radius_mm**2
-    disc = b * b - 4.0 * a * c
-    with np.errstate(invalid="ignore", divide="ignore"):
-        sq = np.sqrt(disc)
-        # numerically stable larger root
-        q = -0.5 * (b + np.copysign(sq, b))
-        t1 = q / a
-        t2 = c / q
-    t = np.fmax(t1, t2)
-    return np.where((disc >= 0) & (a > 0) & (t > 0), t, np.nan)
 
 
 def camera_rays_probe(

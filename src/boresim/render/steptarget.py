@@ -36,6 +36,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from boresim.geom import Plane
 from boresim.render import probe as P
 from boresim.render.frames import FrameSpec, RenderedFrame
 from boresim.scene import Scene, StepTarget
@@ -106,7 +107,7 @@ def target_meshes(t: StepTarget) -> dict[str, tuple[Array, NDArray[np.int64]]]:
     return {"light": _merge(light), "dark": _merge(dark)}
 
 
-def sheet_plane_cam(scene: Scene) -> tuple[P.Plane, float]:
+def sheet_plane_cam(scene: Scene) -> tuple[Plane, float]:
     """The (first) sheet plane in the virtual camera frame, and the working distance (mm)."""
     assert scene.probe is not None and scene.laser is not None
     R = float(getattr(scene.part, "bore_radius_mm", NOMINAL_RADIUS_MM))

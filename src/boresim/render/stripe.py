@@ -52,7 +52,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boresim.camera import CameraModel
-from boresim.geom import clip_halfspace
+from boresim.geom import Plane, clip_halfspace
 from boresim.render import probe as P
 from boresim.render import profile
 from boresim.render.camera import render_pixels
@@ -250,8 +250,8 @@ class StationOptics:
     T_bore_cam_v: Array
     T_bore_laser_v: Array
     working_distance_mm: float
-    planes_bore: list[P.Plane]
-    planes_probe: list[P.Plane]
+    planes_bore: list[Plane]
+    planes_probe: list[Plane]
 
 
 def station_optics(probe: Probe, laser: Laser, part: Any, T_bore_probe: Array) -> StationOptics:
@@ -395,7 +395,7 @@ def _view_window(
 
 
 def _curve_points(
-    part: Any, plane: P.Plane, theta: Array, level: float, R: float
+    part: Any, plane: Plane, theta: Array, level: float, R: float
 ) -> tuple[Array, NDArray[np.bool_]]:
     """Points (bore frame) of the plane ∩ the cylinder of depth ``level`` at azimuths θ, and
     whether the exact surface is at that depth there."""
@@ -421,9 +421,7 @@ def _curve_points(
 Curve = Callable[[Array], tuple[Array, NDArray[np.bool_]]]
 
 
-def _surface_curves(
-    part: Any, plane: P.Plane, R: float, defects: bool
-) -> list[tuple[Curve, float]]:
+def _surface_curves(part: Any, plane: Plane, R: float, defects: bool) -> list[tuple[Curve, float]]:
     """The sheet's curves on every surface of the part, with their depth below R.
 
     Each curve maps azimuths θ to points of the sheet on one cylinder and whether the exact
@@ -460,7 +458,7 @@ def _surface_curves(
     return out
 
 
-def _cylinder_points(plane: P.Plane, theta: Array, r: float) -> Array:
+def _cylinder_points(plane: Plane, theta: Array, r: float) -> Array:
     """Points (bore frame) of the plane ∩ the cylinder of radius ``r`` at azimuths θ."""
     n, d = plane.n, plane.d
     z = (d - r * (n[0] * np.cos(theta) + n[1] * np.sin(theta))) / n[2]

@@ -1,0 +1,2 @@
+"""Measurement on observations with a calibrated rig: groove depths on the calibration
+cylinder and the rifled bore's wear and defects."""
