@@ -11,9 +11,30 @@ import pytest
 from boresim.render import variant as V
 
 
-def test_chosen_variant_renders(variant):
-    # whatever was chosen (LLVM, or scalar where LLVM cannot run) must render
+def test_chosen_variant_is_the_jit_one_and_renders(variant):
+    """Where libLLVM 19 is installed (``make setup`` installs it) the JIT variant must be the
+    one chosen: a silent fall-back to ``scalar_*`` (≈ 300× slower) fails here. The chosen
+    variant renders, in a subprocess and in this process, the radiance it is given."""
     assert V.probe_variant(variant) is True, variant
+    if V.llvm_library() is not None:
+        assert variant.split("_")[0] in ("llvm", "cuda"), variant
+    import mitsuba as mi
+    import numpy as np
+
+    scene = mi.load_dict(
+        {
+            "type": "scene",
+            "integrator": {"type": "path", "max_depth": 2},
+            "sensor": {
+                "type": "perspective",
+                "film": {"type": "hdrfilm", "width": 4, "height": 4, "rfilter": {"type": "box"}},
+            },
+            "sky": {"type": "constant", "radiance": {"type": "rgb", "value": 0.25}},
+        }
+    )
+    img = np.asarray(mi.render(scene, spp=4))
+    # a camera inside a constant environment of radiance 0.25 sees 0.25 in every pixel
+    assert np.allclose(img, 0.25, rtol=1e-5), img.ravel()[:4]
 
 
 def test_env_and_scene_overrides(monkeypatch, variant):
