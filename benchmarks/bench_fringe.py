@@ -27,7 +27,11 @@ import numpy as np
 from boresim.calib import fringe as F
 from boresim.calib import projector as PJ
 from boresim.calib.observations import Observations, board_points
+from boresim.calib.result import CalibrationResult
+from boresim.evaluate import projector as EP
 from boresim.geom import Cylinder, Plane, Sphere
+from boresim.synth import fringe as SF
+from boresim.synth import projector as SP
 from boresim.transforms import apply, invert
 
 T = 32.0
@@ -51,12 +55,12 @@ def blur_curve(sigmas: list[float]) -> dict[str, list[float]]:
 
 
 def camera_blur_curve(sigmas: list[float], scale: int) -> dict[str, list[float]]:
-    cam, proj, Tcp = PJ.seed2_rig(scale)
-    plane = Plane.from_pose(PJ.seed2_board_pose(3))
+    cam, proj, Tcp = SP.seed2_rig(scale)
+    plane = Plane.from_pose(SP.seed2_board_pose(3))
     specs = [F.PatternSpec("trapezoidal", "x", T), F.PatternSpec("sinusoidal", "x", T, 4)]
     out: dict[str, list[float]] = {"trap": [], "sin4": [], "px_per_period": []}
     for s in sigmas:
-        syn = F.synthesize_fringe(
+        syn = SF.synthesize_fringe(
             cam,
             proj,
             Tcp,
@@ -115,7 +119,7 @@ def speed(shape: tuple[int, int], repeats: int = 7) -> dict[str, float]:
 
 
 def calibration(scale: int, n_views: int, corner_sigma: float) -> None:
-    cam, proj, Tcp = PJ.seed2_rig(scale)
+    cam, proj, Tcp = SP.seed2_rig(scale)
     rng = np.random.default_rng(5)
     X = board_points((8, 6), 15.0)
     specs = [F.PatternSpec("trapezoidal", a, T) for a in "xy"] + [
@@ -123,15 +127,15 @@ def calibration(scale: int, n_views: int, corner_sigma: float) -> None:
     ]
     objs, imgs, ids, corrs = [], [], [], {}
     for i in range(n_views):
-        Tct = PJ.seed2_board_pose(i)
-        syn = F.synthesize_fringe(
+        Tct = SP.seed2_board_pose(i)
+        syn = SF.synthesize_fringe(
             cam,
             proj,
             Tcp,
             Plane.from_pose(Tct),
             specs,
             rng,
-            albedo=F.checker_albedo(Tct, 15.0),
+            albedo=SF.checker_albedo(Tct, 15.0),
             **SENSOR,
         )
         c = F.decode_correspondence(syn.stacks, proj.image_size, white=syn.white, black=syn.black)
@@ -153,7 +157,7 @@ def calibration(scale: int, n_views: int, corner_sigma: float) -> None:
     for tm in PJ.TRANSFER_METHODS:
         e = []
         for i, vid in enumerate(ids):
-            Tct = PJ.seed2_board_pose(i)
+            Tct = SP.seed2_board_pose(i)
             t = PJ.transfer_corners(cam.project(apply(Tct, X)), corrs[vid], tm, camera=cam)
             e.append((t.uv_p - proj.project(apply(invert(Tcp), apply(Tct, X))))[t.ok])
         ee = np.concatenate(e)
@@ -173,8 +177,8 @@ def calibration(scale: int, n_views: int, corner_sigma: float) -> None:
             if not cal:
                 print(f"   {tm}/{label}: failed: {cal.reason}")
                 continue
-            assert isinstance(cal, PJ.CalibrationResult)
-            e = PJ.intrinsic_errors(cal.camera, proj)
+            assert isinstance(cal, CalibrationResult)
+            e = EP.intrinsic_errors(cal.camera, proj)
             print(
                 f"   {tm + ' projector ' + label:<34}{e['fx_pct']:>8.3f}{e['fy_pct']:>8.3f}"
                 f"{e['cx']:>8.2f}{e['cy']:>8.2f}{'':>16}{'':>8}{cal.rms_px:>8.4f}"
@@ -188,8 +192,8 @@ def calibration(scale: int, n_views: int, corner_sigma: float) -> None:
                 print(f"   {tm}/{label}: failed: {st.reason}")
                 continue
             assert isinstance(st, PJ.StereoResult)
-            pe = PJ.pose_error(st.T_cam_proj, Tcp)
-            ep = PJ.intrinsic_errors(st.projector, proj)
+            pe = EP.pose_error(st.T_cam_proj, Tcp)
+            ep = EP.intrinsic_errors(st.projector, proj)
             print(
                 f"   {tm + ' ' + label:<34}{ep['fx_pct']:>8.3f}{ep['fy_pct']:>8.3f}"
                 f"{ep['cx']:>8.2f}{ep['cy']:>8.2f}{pe['rotation_deg']:>8.4f}"
@@ -205,12 +209,12 @@ def calibration(scale: int, n_views: int, corner_sigma: float) -> None:
 
 
 def surfaces(scale: int) -> None:
-    cam, proj, Tcp = PJ.seed2_rig(scale)
+    cam, proj, Tcp = SP.seed2_rig(scale)
     specs = [
         F.PatternSpec(k, a, T, n_steps=4) for k in ("trapezoidal", "sinusoidal") for a in "xy"
     ] + [F.PatternSpec("gray", a, n_bits=10) for a in "xy"]
     surfs = {
-        "plane": Plane.from_pose(PJ.seed2_board_pose(3)),
+        "plane": Plane.from_pose(SP.seed2_board_pose(3)),
         "sphere R50": Sphere((40.0, 65.0, 420.0), 50.0),
         "cylinder R40": Cylinder((40.0, 65.0, 440.0), (0.0, 1.0, 0.0), 40.0, 60.0),
     }
@@ -223,7 +227,7 @@ def surfaces(scale: int) -> None:
     )
     rng = np.random.default_rng(9)
     for name, sf in surfs.items():
-        syn = F.synthesize_fringe(cam, proj, Tcp, sf, specs, rng, shading=True, **SENSOR)
+        syn = SF.synthesize_fringe(cam, proj, Tcp, sf, specs, rng, shading=True, **SENSOR)
         row = []
         n = 0
         for kind in ("trapezoidal", "sinusoidal"):

@@ -10,14 +10,15 @@ from pathlib import Path
 import numpy as np
 
 from boresim.calib import fringe as F
-from boresim.calib import projector as PJ
 from boresim.calib.observations import board_points
 from boresim.geom import Plane
+from boresim.synth import fringe as SF
+from boresim.synth import projector as SP
 from boresim.transforms import apply, euler_xyz_deg, rotvec
 
 from .conftest import draw_checkerboard, make_writer
 
-CAM, PROJ, T_CP = PJ.seed2_rig(4)
+CAM, PROJ, T_CP = SP.seed2_rig(4)
 BOARD = (8, 6)
 SQUARE = 15.0
 SETS = [
@@ -53,7 +54,7 @@ def write_fringe_dataset(root: Path, n_poses: int, rng: np.random.Generator) -> 
     w = make_writer(root, CAM, {"bit_depth": 12}, scene, rig)
     X = board_points(BOARD, SQUARE)
     for i in range(n_poses):
-        T = PJ.seed2_board_pose(i)
+        T = SP.seed2_board_pose(i)
         q = CAM.project(apply(T, X))
         img = draw_checkerboard(CAM, T, BOARD, SQUARE, ss=4)
         dn = np.clip(np.round(40 + 3000 * img + 4 * rng.standard_normal(img.shape)), 0, 4095)
@@ -72,7 +73,7 @@ def write_fringe_dataset(root: Path, n_poses: int, rng: np.random.Generator) -> 
             for k, p, n, b in SETS
             for a in ("x", "y")
         ]
-        syn = F.synthesize_fringe(
+        syn = SF.synthesize_fringe(
             CAM,
             PROJ,
             T_CP,

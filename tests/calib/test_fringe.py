@@ -13,8 +13,9 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 from boresim.calib import fringe as F
-from boresim.calib import projector as PJ
 from boresim.geom import Plane
+from boresim.synth import fringe as SF
+from boresim.synth import projector as SP
 
 T = 32.0
 TRAP_BLUR_ANCHOR = {1.0: 0.04, 2.0: 0.16, 3.0: 0.22}  # % of period RMS, docs/anchors.md
@@ -29,7 +30,7 @@ def _wrap(e: np.ndarray) -> np.ndarray:
 )
 def test_patterns_agree_with_renderer() -> None:
     """calib mirrors render's pattern functions (calib may not import render)."""
-    from boresim.render import fringe as R
+    from boresim import patterns as R
 
     x = np.random.default_rng(0).uniform(-0.5, 1023.5, 5000)
     for k in range(3):
@@ -110,7 +111,7 @@ def test_sinusoid_attains_crlb(n_steps: int) -> None:
 
 # --------------------------------------------------------------------------- 2-D rig
 
-CAM, PROJ, T_CP = PJ.seed2_rig(4)
+CAM, PROJ, T_CP = SP.seed2_rig(4)
 SPECS = [
     F.PatternSpec("trapezoidal", "x", T),
     F.PatternSpec("trapezoidal", "y", T),
@@ -123,21 +124,21 @@ SENSOR = {"signal_dn": 800.0, "offset_dn": 20.0, "noise_dn": 0.7, "gain_dn_per_e
 
 
 @pytest.fixture(scope="module")
-def board_fringe() -> F.SyntheticFringe:
-    T_ct = PJ.seed2_board_pose(0)
-    return F.synthesize_fringe(
+def board_fringe() -> SF.SyntheticFringe:
+    T_ct = SP.seed2_board_pose(0)
+    return SF.synthesize_fringe(
         CAM,
         PROJ,
         T_CP,
         Plane.from_pose(T_ct),
         SPECS,
         np.random.default_rng(7),
-        albedo=F.checker_albedo(T_ct, 15.0),
+        albedo=SF.checker_albedo(T_ct, 15.0),
         **SENSOR,
     )
 
 
-def test_gray_unwrapped_correspondence(board_fringe: F.SyntheticFringe) -> None:
+def test_gray_unwrapped_correspondence(board_fringe: SF.SyntheticFringe) -> None:
     syn = board_fringe
     c = F.decode_correspondence(syn.stacks, PROJ.image_size, white=syn.white, black=syn.black)
     assert isinstance(c, F.Correspondence)
@@ -148,7 +149,7 @@ def test_gray_unwrapped_correspondence(board_fringe: F.SyntheticFringe) -> None:
     assert not np.any(c.mask & ~syn.mask)  # unlit background rejected
 
 
-def test_unwrapping_errors_are_flagged_not_silent(board_fringe: F.SyntheticFringe) -> None:
+def test_unwrapping_errors_are_flagged_not_silent(board_fringe: SF.SyntheticFringe) -> None:
     """A patch with a flipped Gray plane and scattered flipped LSB-used bits get flagged."""
     syn = board_fringe
     rng = np.random.default_rng(3)
@@ -175,11 +176,11 @@ def test_unwrapping_errors_are_flagged_not_silent(board_fringe: F.SyntheticFring
 
 def test_temporal_unwrapping() -> None:
     specs = [F.PatternSpec("sinusoidal", a, p, n_steps=4) for a in "xy" for p in (1100.0, T)]
-    syn = F.synthesize_fringe(
+    syn = SF.synthesize_fringe(
         CAM,
         PROJ,
         T_CP,
-        Plane.from_pose(PJ.seed2_board_pose(1)),
+        Plane.from_pose(SP.seed2_board_pose(1)),
         specs,
         np.random.default_rng(1),
         **SENSOR,
@@ -193,11 +194,11 @@ def test_temporal_unwrapping() -> None:
 def test_single_period_six_patterns() -> None:
     """Seed 2's six patterns: one trapezoid period across the DMD needs no unwrapping."""
     specs = [F.PatternSpec("trapezoidal", "x", 1100.0), F.PatternSpec("trapezoidal", "y", 800.0)]
-    syn = F.synthesize_fringe(
+    syn = SF.synthesize_fringe(
         CAM,
         PROJ,
         T_CP,
-        Plane.from_pose(PJ.seed2_board_pose(1)),
+        Plane.from_pose(SP.seed2_board_pose(1)),
         specs,
         np.random.default_rng(2),
         **SENSOR,
@@ -211,11 +212,11 @@ def test_single_period_six_patterns() -> None:
 
 
 def test_ambiguous_period_is_a_failure() -> None:
-    syn = F.synthesize_fringe(
+    syn = SF.synthesize_fringe(
         CAM,
         PROJ,
         T_CP,
-        Plane.from_pose(PJ.seed2_board_pose(1)),
+        Plane.from_pose(SP.seed2_board_pose(1)),
         SPECS[:2],
         np.random.default_rng(2),
         **SENSOR,

@@ -16,11 +16,15 @@ import pytest
 from boresim.calib import fringe as F
 from boresim.calib import projector as PJ
 from boresim.calib.observations import Observations, board_points
+from boresim.calib.result import CalibrationResult
 from boresim.camera import CameraModel
+from boresim.evaluate import projector as EP
 from boresim.geom import Cylinder, Plane, Sphere
+from boresim.synth import fringe as SF
+from boresim.synth import projector as SP
 from boresim.transforms import apply, invert
 
-CAM, PROJ, T_CP = PJ.seed2_rig(4)
+CAM, PROJ, T_CP = SP.seed2_rig(4)
 BOARD = (8, 6)
 SQUARE = 15.0
 N_VIEWS = 8
@@ -40,7 +44,7 @@ class Views:
     obs: Observations
     corrs: dict[str, F.Correspondence]
     proj_true: list[np.ndarray]
-    syn: list[F.SyntheticFringe]
+    syn: list[SF.SyntheticFringe]
 
 
 def _views(noise: bool, seed: int) -> Views:
@@ -50,15 +54,15 @@ def _views(noise: bool, seed: int) -> Views:
     corrs: dict[str, F.Correspondence] = {}
     sensor = SENSOR if noise else {**SENSOR, "noise_dn": 0.0, "gain_dn_per_e": 0.0}
     for i in range(N_VIEWS):
-        T = PJ.seed2_board_pose(i)
-        syn = F.synthesize_fringe(
+        T = SP.seed2_board_pose(i)
+        syn = SF.synthesize_fringe(
             CAM,
             PROJ,
             T_CP,
             Plane.from_pose(T),
             SPECS,
             rng,
-            albedo=F.checker_albedo(T, SQUARE),
+            albedo=SF.checker_albedo(T, SQUARE),
             **sensor,
         )
         c = F.decode_correspondence(syn.stacks, PROJ.image_size, white=syn.white, black=syn.black)
@@ -92,7 +96,7 @@ def test_homography_transfer_beats_bilinear(noisy: Views) -> None:
     X = board_points(BOARD, SQUARE)
     errs: dict[str, list[np.ndarray]] = {"bilinear": [], "homography": []}
     for i, vid in enumerate(noisy.obs.view_ids):
-        q = CAM.project(apply(PJ.seed2_board_pose(i), X))
+        q = CAM.project(apply(SP.seed2_board_pose(i), X))
         for m in errs:
             t = PJ.transfer_corners(q, noisy.corrs[vid], m, camera=CAM)
             errs[m].append((t.uv_p - noisy.proj_true[i])[t.ok])
@@ -104,29 +108,29 @@ def test_homography_transfer_beats_bilinear(noisy: Views) -> None:
 def test_noise_free_projector_recovery(clean: Views) -> None:
     r = PJ.calibrate_projector(clean.obs, clean.corrs, "homography")
     assert r
-    assert isinstance(r.projector, PJ.CalibrationResult)
-    e = PJ.intrinsic_errors(r.projector.camera, PROJ)
+    assert isinstance(r.projector, CalibrationResult)
+    e = EP.intrinsic_errors(r.projector.camera, PROJ)
     assert max(abs(e[k]) for k in ("fx", "fy", "cx", "cy")) < 1e-3
     for s in (r.stereo, r.stereo_joint, r.stereo_opencv):
         assert s, getattr(s, "reason", "")
-        pe = PJ.pose_error(s.T_cam_proj, T_CP)
+        pe = EP.pose_error(s.T_cam_proj, T_CP)
         assert pe["rotation_deg"] < 1e-4 and pe["translation_mm"] < 1e-3
 
 
 @pytest.mark.parametrize("transfer", PJ.TRANSFER_METHODS)
 def test_noisy_projector_and_stereo(noisy: Views, transfer: str) -> None:
     r = PJ.calibrate_projector(noisy.obs, noisy.corrs, transfer)
-    assert r and isinstance(r.projector, PJ.CalibrationResult)
-    assert isinstance(r.camera, PJ.CalibrationResult)
-    e = PJ.intrinsic_errors(r.projector.camera, PROJ)
+    assert r and isinstance(r.projector, CalibrationResult)
+    assert isinstance(r.camera, CalibrationResult)
+    e = EP.intrinsic_errors(r.projector.camera, PROJ)
     assert abs(e["fx_pct"]) < 1.0 and abs(e["fy_pct"]) < 1.0
     assert abs(e["cx"]) < 10 and abs(e["cy"]) < 10
     # own Zhang and OpenCV reach the same optimum
-    assert isinstance(r.projector_opencv, PJ.CalibrationResult)
+    assert isinstance(r.projector_opencv, CalibrationResult)
     np.testing.assert_allclose(r.projector_opencv.camera.K, r.projector.camera.K, rtol=1e-4)
     for s in (r.stereo, r.stereo_joint, r.stereo_opencv):
         assert s
-        pe = PJ.pose_error(s.T_cam_proj, T_CP)
+        pe = EP.pose_error(s.T_cam_proj, T_CP)
         assert pe["rotation_deg"] < 0.5 and pe["translation_mm"] < 4.0
     assert isinstance(r.stereo, PJ.StereoResult) and isinstance(r.stereo_joint, PJ.StereoResult)
     # projector RMS ≈ camera RMS × magnification: the corner error is the camera's, seen
@@ -150,7 +154,7 @@ def test_triangulation_exact_with_projector_distortion() -> None:
         (1024, 768), 2000.0, 2010.0, 515.0, 690.0, dist=(-0.08, 0.05, 0.001, -0.0007, 0.0)
     )
     sphere = Sphere((40.0, 65.0, 420.0), 50.0)
-    uv, P, mask, _ = F.surface_truth(CAM, proj_d, T_CP, sphere)
+    uv, P, mask, _ = SF.surface_truth(CAM, proj_d, T_CP, sphere)
     vv, uu = np.nonzero(mask)
     q = np.stack([uu, vv], 1).astype(float)
     Pt, uvt = P[mask], uv[mask]
@@ -162,7 +166,7 @@ def test_triangulation_exact_with_projector_distortion() -> None:
 
 
 SURFACES = {
-    "plane": Plane.from_pose(PJ.seed2_board_pose(3)),
+    "plane": Plane.from_pose(SP.seed2_board_pose(3)),
     "sphere": Sphere((40.0, 65.0, 420.0), 50.0),
     "cylinder": Cylinder((40.0, 65.0, 440.0), (0.0, 1.0, 0.0), 40.0, 60.0),
 }
@@ -172,7 +176,7 @@ SURFACES = {
 def test_reconstructed_surface_rms(name: str, tmp_path: Path) -> None:
     """RMS deviation from the true surface at the preset sensor noise (µm), true calibration."""
     sf = SURFACES[name]
-    syn = F.synthesize_fringe(
+    syn = SF.synthesize_fringe(
         CAM, PROJ, T_CP, sf, SPECS, np.random.default_rng(21), shading=True, **SENSOR
     )
     c = F.decode_correspondence(syn.stacks, PROJ.image_size, white=syn.white, black=syn.black)
@@ -192,7 +196,7 @@ def test_projector_image_shows_the_board(noisy: Views) -> None:
     img = PJ.projector_image(syn.white, noisy.corrs["view00"])
     assert img.shape == (768, 1024)
     # square centres, projected into the DMD, are light or dark as printed
-    T = PJ.seed2_board_pose(0)
+    T = SP.seed2_board_pose(0)
     ij = np.array([(i + 0.5, j + 0.5) for i in range(BOARD[0] - 1) for j in range(BOARD[1] - 1)])
     Xc = np.concatenate([ij * SQUARE, np.zeros((len(ij), 1))], 1)
     uv = np.round(PROJ.project(apply(invert(T_CP), apply(T, Xc)))).astype(int)
@@ -223,6 +227,6 @@ def test_triangulation_through_rows_and_columns_of_a_distorted_projector() -> No
     ok = (uv > 0).all(axis=1) & (uv[:, 0] < 1024) & (uv[:, 1] < 768)
     assert ok.sum() > 40
     by_u = PJ.triangulate_column(cam, proj, T, q[ok], uv[ok, 0])
-    by_v = PJ._triangulate_surface(cam, proj, T, q[ok], uv[ok, 1], None, axis=1, iterations=10)
+    by_v = PJ.triangulate_surface(cam, proj, T, q[ok], uv[ok, 1], None, axis=1, iterations=10)
     np.testing.assert_allclose(by_u, P[ok], atol=1e-8)
     np.testing.assert_allclose(by_v, P[ok], atol=1e-8)

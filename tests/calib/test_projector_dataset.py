@@ -17,6 +17,8 @@ import pytest
 from boresim.calib import fringe as F
 from boresim.calib import projector as PJ
 from boresim.geom import Plane
+from boresim.synth import projector as SP
+from boresim.workflows import projector as WP
 
 from .fringe_data import write_fringe_dataset
 
@@ -32,7 +34,7 @@ def test_load_and_decode(dataset: Path) -> None:
     from boresim.evaluate.truth import open_truth
 
     truth = open_truth(dataset)
-    corrs, poses = PJ.decode_dataset(dataset)
+    corrs, poses = WP.decode_dataset(dataset)
     assert sorted(corrs) == [0, 1, 2, 3, 4]
     for i, c in corrs.items():
         assert isinstance(c, F.Correspondence)
@@ -75,7 +77,7 @@ def test_calibrate_projector_command(
         == 0
     )
     pts = PJ.read_ply(ply)
-    plane = Plane.from_pose(PJ.seed2_board_pose(1))
+    plane = Plane.from_pose(SP.seed2_board_pose(1))
     assert len(pts) > 1000
     assert np.sqrt(np.mean(plane.distance(pts) ** 2)) < 0.5  # mm, estimated calibration
     assert "distance to the true plane" in capsys.readouterr().out

@@ -6,7 +6,8 @@ import numpy as np
 import pytest
 from scipy import ndimage
 
-from boresim.render.fringe import FringeSource, gray_bit, pattern_frames, trapezoid
+from boresim.patterns import gray_bit, trapezoid
+from boresim.render.fringe import FringeSource, pattern_frames
 from boresim.render.stripe import RenderError
 from boresim.scene import Camera, PatternSet, Pose, Projector, Scene, Trajectory
 

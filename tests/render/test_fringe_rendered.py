@@ -28,6 +28,8 @@ from boresim.render.fringe import (
 )
 from boresim.render.noise import apply_sensor_noise
 from boresim.scene import PatternSet, Pose, Scene, load_scene
+from boresim.synth import fringe as SF
+from boresim.workflows import projector as WP
 
 PRESET = Path(__file__).resolve().parents[2] / "scenes" / "seed2_projector_camera.toml"
 PERIOD = 32.0
@@ -124,7 +126,7 @@ def test_truth_written_once_per_pose(tmp_path: Path, variant: str) -> None:
     assert set(truth.arrays(frames[0])) == {"proj_uv", "position_cam_mm", "mask"}
     assert truth.arrays(frames[0])["mask"].shape == (241, 324)
     assert all(truth.arrays(f) == {} for f in frames[1:])
-    poses = PJ.load_fringe_poses(tmp_path / "ds")
+    poses = WP.load_fringe_poses(tmp_path / "ds")
     assert poses[0].frame_ids == [f["id"] for f in frames]
     assert poses[0].white is not None and len(poses[0].stacks) == 1
 
@@ -144,7 +146,7 @@ def test_object_truth_matches_calib_surfaces() -> None:
         ),
     ):
         mine = object_truth(cam, sc.projector, T, obj)
-        uv, _pts, mask, _ = F.surface_truth(cam, proj, sc.projector.T_cam_proj.matrix(), surf)
+        uv, _pts, mask, _ = SF.surface_truth(cam, proj, sc.projector.T_cam_proj.matrix(), surf)
         assert mine["mask"].sum() > 5000
         assert (mine["mask"] != mask).sum() <= 0.002 * mask.sum()  # grazing-rim ties only
         both = mine["mask"] & mask

@@ -42,16 +42,32 @@ def _f(v: Any, fmt: str = "{:.4g}") -> str:
     return "-" if v is None or (isinstance(v, float) and math.isnan(v)) else fmt.format(v)
 
 
-def format_report(
-    rep: Any, score: dict[str, Any] | None = None, decode: dict[int, Any] | None = None
-) -> str:
-    """Text report of a :class:`~boresim.calib.projector.DatasetCalibration`, with the
-    score against the truth (:func:`boresim.evaluate.projector.score_projector`) and the
-    decode errors when the dataset has truth."""
-    from boresim.calib.model import intrinsics_vector
+def format_report(rep: Any, score: Any = None) -> str:
+    """Text report of a :class:`~boresim.workflows.projector.DatasetCalibration`, with the
+    comparison against the truth (:class:`~boresim.evaluate.projector.ProjectorScoreReport`)
+    when the dataset has truth."""
+    lines = _decode_lines(score.decode if score is not None else None)
+    for i, why in sorted(rep.decode_failures.items()):
+        lines.append(f"  pose {i}: decode failed: {why}")
+    ev = score.methods if score is not None else {}
+    for tm, r in rep.results.items():
+        lines.append("")
+        lines.append(f"== corner transfer: {tm} ==")
+        lines += _intrinsics_lines(r, ev.get(tm, {}), score)
+        lines += _stereo_lines(r, ev.get(tm, {}))
+    lines.append("")
+    lines.append(
+        f"projector RMS vs camera RMS: the projector's corners are the camera's corners seen "
+        f"through the correspondence, so camera corner error arrives multiplied by the "
+        f"magnification, here {rep.magnification:.2f} DMD px per camera px (plus the decode "
+        f"noise left after the local fit)."
+    )
+    return "\n".join(lines)
 
+
+def _decode_lines(decode: dict[int, Any] | None) -> list[str]:
+    """The decoded coordinates against the truth, one line per board pose."""
     lines: list[str] = []
-    ev = (score or {}).get("methods", {})
     if decode:
         lines.append("decode vs true projector coordinates (DMD px):")
         lines.append(
@@ -63,120 +79,97 @@ def format_report(
                 f"{_f(e.get('v_rms_px')):>7} {_f(e.get('u_max_px')):>7} "
                 f"{_f(e.get('v_max_px')):>7}"
             )
-    for i, why in sorted(rep.decode_failures.items()):
-        lines.append(f"  pose {i}: decode failed: {why}")
-    names = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2")
-    idx = {"fx": 0, "fy": 1, "cx": 2, "cy": 3, "k1": 5, "k2": 6, "p1": 7, "p2": 8}
-    for tm, r in rep.results.items():
-        lines.append("")
-        lines.append(f"== corner transfer: {tm} ==")
-        head = f"  {'':<22}" + "".join(f"{n:>10}" for n in names) + f"{'RMS px':>10}"
-        lines.append(head)
-        if score and score.get("true_projector") is not None:
-            tv = intrinsics_vector(score["true_projector"])
-            lines.append(
-                f"  {'projector truth':<22}" + "".join(f"{tv[idx[n]]:>10.4g}" for n in names)
-            )
-        for key, cal in (
-            ("projector (own Zhang)", r.projector),
-            ("projector (OpenCV)", r.projector_opencv),
-            ("camera (own Zhang)", r.camera),
-        ):
-            if not cal:
-                lines.append(f"  {key:<22} failed: {cal.reason}")
-                continue
-            v = intrinsics_vector(cal.camera)
-            lines.append(
-                f"  {key:<22}"
-                + "".join(f"{v[idx[n]]:>10.4g}" for n in names)
-                + f"{cal.rms_px:>10.4f}"
-            )
-            e = ev.get(tm, {}).get(key.split(" ")[0] if "OpenCV" not in key else "projector_opencv")
-            if e:
-                lines.append(f"  {'  error':<22}" + "".join(f"{e[n]:>10.3g}" for n in names))
+    return lines
+
+
+_NAMES = ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2")
+_INDEX = {"fx": 0, "fy": 1, "cx": 2, "cy": 3, "k1": 5, "k2": 6, "p1": 7, "p2": 8}
+
+
+def _intrinsics_lines(r: Any, ev: dict[str, Any], score: Any) -> list[str]:
+    """Intrinsics of projector (both solvers) and camera, with their errors."""
+    from boresim.calib.model import intrinsics_vector
+
+    names, idx = _NAMES, _INDEX
+    lines = [f"  {'':<22}" + "".join(f"{n:>10}" for n in names) + f"{'RMS px':>10}"]
+    if score is not None and score.true_projector is not None:
+        tv = intrinsics_vector(score.true_projector)
+        lines.append(f"  {'projector truth':<22}" + "".join(f"{tv[idx[n]]:>10.4g}" for n in names))
+    for key, cal in (
+        ("projector (own Zhang)", r.projector),
+        ("projector (OpenCV)", r.projector_opencv),
+        ("camera (own Zhang)", r.camera),
+    ):
+        if not cal:
+            lines.append(f"  {key:<22} failed: {cal.reason}")
+            continue
+        v = intrinsics_vector(cal.camera)
         lines.append(
-            f"  {'stereo':<22}{'rot err °':>10}{'t err mm':>10}{'baseline':>10}"
-            f"{'cam RMS':>10}{'proj RMS':>10}"
+            f"  {key:<22}" + "".join(f"{v[idx[n]]:>10.4g}" for n in names) + f"{cal.rms_px:>10.4f}"
         )
-        for key, st in (
-            ("pose only (fixed K)", r.stereo),
-            ("joint (free K)", r.stereo_joint),
-            ("cv2.stereoCalibrate", r.stereo_opencv),
-        ):
-            if not st:
-                lines.append(f"  {key:<22} failed: {st.reason}")
-                continue
-            e = ev.get(tm, {}).get(
-                {"pose only (fixed K)": "stereo", "joint (free K)": "stereo_joint"}.get(
-                    key, "stereo_opencv"
-                ),
-                {},
-            )
-            lines.append(
-                f"  {key:<22}{_f(e.get('rotation_deg'), '{:.4f}'):>10}"
-                f"{_f(e.get('translation_mm'), '{:.3f}'):>10}"
-                f"{_f(e.get('baseline_mm'), '{:.3f}'):>10}"
-                f"{st.rms_camera_px:>10.4f}{st.rms_projector_px:>10.4f}"
-            )
-    lines.append("")
-    lines.append(
-        f"projector RMS vs camera RMS: the projector's corners are the camera's corners seen "
-        f"through the correspondence, so camera corner error arrives multiplied by the "
-        f"magnification, here {rep.magnification:.2f} DMD px per camera px (plus the decode "
-        f"noise left after the local fit)."
-    )
-    return "\n".join(lines)
+        e = ev.get(key.split(" ")[0] if "OpenCV" not in key else "projector_opencv")
+        if e:
+            lines.append(f"  {'  error':<22}" + "".join(f"{e[n]:>10.3g}" for n in names))
+    return lines
+
+
+def _stereo_lines(r: Any, ev: dict[str, Any]) -> list[str]:
+    """The three stereo poses with their errors and per-device RMS."""
+    lines = [
+        f"  {'stereo':<22}{'rot err °':>10}{'t err mm':>10}{'baseline':>10}"
+        f"{'cam RMS':>10}{'proj RMS':>10}"
+    ]
+    for key, name, st in (
+        ("pose only (fixed K)", "stereo", r.stereo),
+        ("joint (free K)", "stereo_joint", r.stereo_joint),
+        ("cv2.stereoCalibrate", "stereo_opencv", r.stereo_opencv),
+    ):
+        if not st:
+            lines.append(f"  {key:<22} failed: {st.reason}")
+            continue
+        e = ev.get(name, {})
+        lines.append(
+            f"  {key:<22}{_f(e.get('rotation_deg'), '{:.4f}'):>10}"
+            f"{_f(e.get('translation_mm'), '{:.3f}'):>10}"
+            f"{_f(e.get('baseline_mm'), '{:.3f}'):>10}"
+            f"{st.rms_camera_px:>10.4f}{st.rms_projector_px:>10.4f}"
+        )
+    return lines
+
+
+def _score(rep: Any, result: Any, dataset: str) -> tuple[Any, Any]:
+    """Score the written result when the dataset has truth: the comparison the report shows
+    and the score file written (both None without truth or for a failed calibration)."""
+    from boresim.commands.score import score_if_truth
+
+    if not (rep.ok and (scored := score_if_truth(result, dataset, show=False))):
+        return None, None
+    from boresim.evaluate.projector import compare_calibration
+    from boresim.evaluate.truth import open_truth
+
+    comparison = compare_calibration(scored.section, rep.calibration.corrs, open_truth(dataset))
+    return comparison, scored.path
 
 
 def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
     from boresim.calib.io import InputError
-    from boresim.calib.projector import TRANSFER_METHODS, calibrate_projector_dataset
     from boresim.cli import StageFailure, UsageError
     from boresim.commands import write_result
-    from boresim.dataset import DatasetError, open_dataset
-    from boresim.provenance import result_header
+    from boresim.dataset import DatasetError
+    from boresim.workflows.projector import CalibrateProjectorOptions, run_calibrate_projector
 
+    options = CalibrateProjectorOptions(
+        args.dataset, args.transfer, args.phase, args.timeout_s or None
+    )
     try:
-        open_dataset(args.dataset, validate=True)  # every file checked before any work
-    except DatasetError as err:
-        raise UsageError(str(err)) from None
-    transfers = TRANSFER_METHODS if args.transfer == "both" else (args.transfer,)
-    try:
-        rep = calibrate_projector_dataset(
-            args.dataset,
-            transfers=transfers,
-            phase=args.phase,
-            timeout_s=args.timeout_s or None,
-        )
+        rep = run_calibrate_projector(options)
     except (InputError, DatasetError, ValueError) as err:
         raise UsageError(str(err)) from None
-    payload = {
-        **result_header("projector_calibration"),
-        "input": Path(args.dataset).name,
-        **rep.to_dict(),
-    }
-    ok = any(bool(r) for r in rep.results.values())
-    result = write_result(args.output, payload, ok)  # a failure never replaces a result
-    written = [str(result)]
-    score = decode = None
-    from boresim.commands.score import score_if_truth
-
-    if ok and (scored := score_if_truth(result, args.dataset, show=False)):  # in the report
-        from boresim.evaluate.projector import decode_errors, true_projector
-        from boresim.evaluate.truth import open_truth
-
-        truth = open_truth(args.dataset)
-        score = {**scored.section, "true_projector": true_projector(truth)[0]}
-        decode = decode_errors(rep.corrs, truth)
-        written.append(str(scored.path))
-    print(format_report(rep, score, decode))
+    result = write_result(args.output, rep.payload, rep.ok)  # a failure never replaces a result
+    score, score_path = _score(rep, result, args.dataset)
+    written = [str(result)] + ([str(score_path)] if score_path is not None else [])
+    print(format_report(rep.calibration, score))
     print(f"\nwrote {', '.join(written)}")
-    if not ok:
-        reasons = "; ".join(
-            f"{k}: {getattr(r.projector, 'reason', '') or getattr(r.stereo, 'reason', '')}"
-            for k, r in rep.results.items()
-        )
-        raise StageFailure(f"projector calibration failed ({reasons})")
+    if not rep.ok:
+        raise StageFailure(f"projector calibration failed ({rep.failure_reasons})")
     return 0

@@ -10,6 +10,7 @@ projector``). With truth present, the RMS deviation from the true surface points
 from __future__ import annotations
 
 import argparse
+from typing import Any
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -34,24 +35,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--method", choices=("midpoint", "linear"), default="midpoint")
 
 
-def run(args: argparse.Namespace) -> int:
+def _devices(path: str) -> Any:
+    """The ``selected`` devices of a projector calibration file, checked (UsageError naming
+    the file otherwise)."""
     import json
     from pathlib import Path
 
     import numpy as np
 
-    from boresim.calib import fringe as fr
-    from boresim.calib import projector as pj
     from boresim.camera import CameraModel
-    from boresim.cli import StageFailure, UsageError
-    from boresim.dataset import DatasetError, open_dataset
+    from boresim.cli import UsageError
+    from boresim.workflows.projector import ProjectorDevices
 
     try:
-        ds = open_dataset(args.dataset, validate=True)  # every file checked before any work
-    except DatasetError as err:
-        raise UsageError(str(err)) from None
-    try:
-        sel = json.loads(Path(args.calibration).read_text())["selected"]
+        sel = json.loads(Path(path).read_text())["selected"]
         cam = CameraModel(
             tuple(sel["camera"]["image_size"]),
             np.asarray(sel["camera"]["K"]),
@@ -64,46 +61,55 @@ def run(args: argparse.Namespace) -> int:
         )
         T_cp = np.asarray(sel["T_cam_proj"], dtype=np.float64)
     except (OSError, KeyError, TypeError, ValueError) as err:
-        raise UsageError(f"{args.calibration}: not a projector calibration ({err})") from None
+        raise UsageError(f"{path}: not a projector calibration ({err})") from None
     if T_cp.shape != (4, 4):
-        raise UsageError(f"{args.calibration}: selected.T_cam_proj must be a 4x4 matrix")
+        raise UsageError(f"{path}: selected.T_cam_proj must be a 4x4 matrix")
     for name, arrays in (
         ("camera", (cam.K, cam.dist)),
         ("projector", (prj.K, prj.dist)),
         ("T_cam_proj", (T_cp,)),
     ):
         if not all(np.all(np.isfinite(a)) for a in arrays):
-            raise UsageError(f"{args.calibration}: selected.{name} is not finite")
-    from boresim.commands import check_camera_fits
+            raise UsageError(f"{path}: selected.{name} is not finite")
+    return ProjectorDevices(cam, prj, T_cp)
 
-    check_camera_fits(cam, args.calibration, [ds])
-    source = f"calibration {args.calibration}"
-    corrs, poses = pj.decode_dataset(args.dataset, phase=args.phase)
-    if not corrs:
-        raise UsageError(f"{args.dataset}: no fringe frames")
-    i = min(corrs) if args.pose is None else args.pose
-    if i not in corrs:
-        raise UsageError(f"no fringe frames for pose {i} (poses: {sorted(corrs)})")
-    c = corrs[i]
-    if not isinstance(c, fr.Correspondence):
-        raise StageFailure(f"pose {i}: {c.reason}")
-    pc = pj.reconstruct(c, cam, prj, T_cp, args.mode, method=args.method)
-    if len(pc) == 0:  # nothing decoded (blank or saturated fringes): no empty cloud written
-        raise StageFailure(f"pose {i}: no pixel decoded to a projector coordinate; no cloud")
-    pj.write_ply(args.output, pc.points, pc.values)
-    print(f"{args.output}: {len(pc)} points of pose {i} ({args.mode}, devices from {source})")
-    from boresim.evaluate.truth import has_truth
 
-    if has_truth(args.dataset):
-        from boresim.evaluate.projector import score_cloud
-        from boresim.evaluate.truth import open_truth
+def _print_score(rep: Any, output: str) -> None:
+    """The cloud against the truth, when the dataset has truth (UsageError when its truth
+    could not be read: the cloud is written all the same)."""
+    from boresim.cli import UsageError
 
-        try:
-            sc = score_cloud(pc, open_truth(args.dataset), poses[i].frame_ids)
-        except (DatasetError, OSError, EOFError, KeyError, ValueError) as err:
-            raise UsageError(f"{args.output} written, not scored: {err}") from None
+    if rep.score_error is not None:
+        raise UsageError(f"{output} written, not scored: {rep.score_error}")
+    if rep.score is not None:
         print(
-            f"vs truth: point error RMS {sc['point_rms_um']:.1f} µm, distance to the true "
-            f"plane RMS {sc['plane_rms_um']:.1f} µm"
+            f"vs truth: point error RMS {rep.score.point_rms_um:.1f} µm, distance to the true "
+            f"plane RMS {rep.score.plane_rms_um:.1f} µm"
         )
+
+
+def run(args: argparse.Namespace) -> int:
+    from boresim.cli import StageFailure, UsageError
+    from boresim.commands import check_camera_fits
+    from boresim.dataset import DatasetError, open_dataset
+    from boresim.workflows import projector as wf
+
+    try:
+        ds = open_dataset(args.dataset, validate=True)  # every file checked before any work
+    except DatasetError as err:
+        raise UsageError(str(err)) from None
+    devices = _devices(args.calibration)
+    check_camera_fits(devices.camera, args.calibration, [ds])
+    options = wf.ReconstructOptions(
+        args.dataset, args.output, devices, args.pose, args.phase, args.mode, args.method
+    )
+    try:
+        rep = wf.run_reconstruct(options)
+    except wf.ProjectorInputError as err:
+        raise UsageError(str(err)) from None
+    if isinstance(rep, wf.ReconstructFailure):
+        raise StageFailure(rep.reason)
+    n, source = len(rep.cloud), f"calibration {args.calibration}"
+    print(f"{args.output}: {n} points of pose {rep.pose} ({args.mode}, devices from {source})")
+    _print_score(rep, args.output)
     return 0

@@ -1,17 +1,78 @@
 """Score a projector calibration (``boresim calibrate projector``) against the truth:
 camera and projector intrinsics, the camera–projector pose, and the decoded projector
-coordinates against the per-pixel truth."""
+coordinates against the per-pixel truth; and a reconstructed cloud (``boresim
+reconstruct``) against the true surface."""
 
 from __future__ import annotations
 
+import math
 import re
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
+from numpy.typing import ArrayLike
 
+from boresim.calib.model import intrinsics_vector
 from boresim.camera import CameraModel
 from boresim.evaluate.truth import Truth
 from boresim.geom import Plane
+from boresim.transforms import rotation_angle
+
+
+def pose_error(T_est: ArrayLike, T_true: ArrayLike) -> dict[str, float]:
+    """Rotation error (deg, as an angle), translation error (mm, |Δt|) and baseline error."""
+    A, B = np.asarray(T_est, float), np.asarray(T_true, float)
+    return {
+        "rotation_deg": math.degrees(rotation_angle(A[:3, :3], B[:3, :3])),
+        "translation_mm": float(np.linalg.norm(A[:3, 3] - B[:3, 3])),
+        "baseline_mm": float(np.linalg.norm(A[:3, 3]) - np.linalg.norm(B[:3, 3])),
+    }
+
+
+def intrinsic_errors(est: CameraModel, true: CameraModel) -> dict[str, float]:
+    """Estimated − true intrinsics by name (px; distortion dimensionless) and fx/fy in %."""
+    names = ("fx", "fy", "cx", "cy", "skew", "k1", "k2", "p1", "p2", "k3")
+    d = intrinsics_vector(est) - intrinsics_vector(true)
+    out = dict(zip(names, d.tolist(), strict=True))
+    out["fx_pct"] = 100.0 * out["fx"] / true.fx
+    out["fy_pct"] = 100.0 * out["fy"] / true.fy
+    return out
+
+
+@dataclass
+class ProjectorScoreReport:
+    """What the ``calibrate projector`` report shows against the truth.
+
+    Attributes
+    ----------
+    methods : per transfer method, the error sections of :func:`score_projector`.
+    true_projector : the true projector model (None when the truth has none).
+    decode : per board pose, the decoded coordinates' errors (:func:`decode_errors`).
+    """
+
+    methods: dict[str, dict[str, Any]]
+    true_projector: CameraModel | None
+    decode: dict[int, dict[str, float]]
+
+
+def compare_calibration(
+    section: dict[str, Any], corrs: dict[str, Any], truth: Truth
+) -> ProjectorScoreReport:
+    """The report's view of a scored calibration: the score ``section`` of
+    :func:`score_projector`, the true projector and the decode errors of ``corrs``."""
+    return ProjectorScoreReport(
+        dict(section.get("methods", {})), true_projector(truth)[0], decode_errors(corrs, truth)
+    )
+
+
+@dataclass
+class CloudScore:
+    """A reconstructed cloud against the truth: RMS distance to the true surface points and
+    to the true board plane, µm (NaN where the truth does not give it)."""
+
+    point_rms_um: float
+    plane_rms_um: float
 
 
 def true_projector(truth: Truth) -> tuple[CameraModel | None, Any]:
@@ -35,8 +96,6 @@ def _model(d: dict[str, Any]) -> CameraModel | None:
 def score_projector(payload: dict[str, Any], truth: Truth) -> dict[str, Any]:
     """Per transfer method: intrinsic errors of camera and projector (both solvers) and the
     stereo pose errors."""
-    from boresim.calib.projector import intrinsic_errors, pose_error
-
     cam_t = truth.camera_model()
     prj_t, T_t = true_projector(truth)
     out: dict[str, Any] = {"kind": "projector_calibration", "part": None, "methods": {}}
@@ -83,7 +142,7 @@ def decode_errors(corrs: dict[str, Any], truth: Truth) -> dict[int, dict[str, fl
     return out
 
 
-def score_cloud(cloud: Any, truth: Truth, frame_ids: list[str]) -> dict[str, float]:
+def score_cloud(cloud: Any, truth: Truth, frame_ids: list[str]) -> CloudScore:
     """A reconstructed cloud of one board pose (``frame_ids``: its fringe frames) against
     the true surface points and the true board plane (RMS, µm)."""
 
@@ -91,15 +150,15 @@ def score_cloud(cloud: Any, truth: Truth, frame_ids: list[str]) -> dict[str, flo
         (f for f in frame_ids if truth.frames.get(f, {}).get("truth_frame") in (None, f)), None
     )
     if ref is None:
-        return {"point_rms_um": float("nan"), "plane_rms_um": float("nan")}
+        return CloudScore(float("nan"), float("nan"))
     meta, t = truth.frame(ref), truth.arrays(ref)
     P = np.asarray(t["position_cam_mm"])[
         cloud.pixels[:, 1].astype(int), cloud.pixels[:, 0].astype(int)
     ]
     ok = np.all(np.isfinite(P), axis=1)
     d = np.linalg.norm(cloud.points[ok] - P[ok], axis=1)
-    out = {"point_rms_um": 1e3 * float(np.sqrt(np.mean(d * d))), "plane_rms_um": float("nan")}
+    out = CloudScore(1e3 * float(np.sqrt(np.mean(d * d))), float("nan"))
     if "T_cam_target" in meta:
         dz = Plane.from_pose(np.asarray(meta["T_cam_target"])).distance(cloud.points)
-        out["plane_rms_um"] = 1e3 * float(np.sqrt(np.mean(dz * dz)))
+        out.plane_rms_um = 1e3 * float(np.sqrt(np.mean(dz * dz)))
     return out

@@ -18,16 +18,10 @@ For every target pose (``trajectory.target_poses``: ``T_cam_target``) and every 
 - The target is rendered as a uniform diffuse plane (``albedo``; the board print is not
   modelled) over the board outline (a checkerboard target) or a 400 mm square.
 
-Pattern sets (values in [0, 1]); ``x`` is ``u_p`` for axis ``x``, ``v_p`` for axis ``y``:
-
-- ``trapezoidal`` (seed 2; Huang, Zhang & Chiang 2005): three patterns per axis shifted by
-  T/3; ``I_k(x) = trap((x − kT/3) mod T)``, ``trap`` = 1 on [0, T/6) ∪ [5T/6, T), falling on
-  [T/6, T/3), 0 on [T/3, 2T/3), rising on [2T/3, 5T/6).
-- ``sinusoidal``: ``I_k = ½ + ½·cos(2πx/T − 2πk/N)``, k = 0..N−1, so
-  ``atan2(Σ I_k sin δ_k, Σ I_k cos δ_k) = 2πx/T``.
-- ``gray``: ``n_bits`` bit planes (MSB first) of the Gray code of the DMD column/row
-  ``floor(x + ½)``.
-- ``white`` / ``black``: one frame each (axis ignored).
+Pattern sets (values in [0, 1]): ``trapezoidal`` (seed 2), ``sinusoidal`` (N-step), ``gray``
+(bit planes of the Gray code of the DMD column/row) and ``white`` / ``black``, evaluated by
+:func:`boresim.patterns.pattern_value` (the one definition of the patterns, shared with the
+decoders).
 
 Truth (analytic): per camera pixel centre, the ray meets the exact target plane; the point
 projected by the projector model gives ``proj_uv`` (u_p, v_p in DMD pixels, (0, 0) = centre of
@@ -47,12 +41,13 @@ from __future__ import annotations
 import logging
 import math
 from dataclasses import dataclass, field
-from typing import Any, Literal
+from typing import Any
 
 import numpy as np
 from numpy.typing import NDArray
 
 from boresim.camera import CameraModel, distort_normalized
+from boresim.patterns import pattern_value
 from boresim.render.frames import FrameSpec, RenderedFrame
 from boresim.render.stripe import RenderError
 from boresim.scene import Checkerboard, PatternSet, Projector, Scene
@@ -69,26 +64,6 @@ DEFAULT_PLANE_HALF_MM = 200.0
 # --------------------------------------------------------------------------- patterns
 
 
-def trapezoid(x: Any, period: float, shift: int) -> NDArray[np.float64]:
-    """Seed 2 trapezoidal pattern ``shift`` ∈ {0, 1, 2} at DMD coordinate ``x`` (px)."""
-    f = np.mod((np.asarray(x, dtype=np.float64) - shift * period / 3.0) / period, 1.0)
-    return np.asarray(np.clip(np.maximum(2.0 - 6.0 * f, 6.0 * f - 4.0), 0.0, 1.0))
-
-
-def sinusoid(x: Any, period: float, step: int, n_steps: int) -> NDArray[np.float64]:
-    """N-step phase-shifted sinusoid ``½ + ½ cos(2πx/T − 2πk/N)``."""
-    x = np.asarray(x, dtype=np.float64)
-    return np.asarray(0.5 + 0.5 * np.cos(2 * math.pi * x / period - 2 * math.pi * step / n_steps))
-
-
-def gray_bit(x: Any, bit: int, n_bits: int) -> NDArray[np.float64]:
-    """Bit plane ``bit`` (0 = MSB) of the Gray code of DMD index ``floor(x + ½)``."""
-    c = np.floor(np.asarray(x, dtype=np.float64) + 0.5).astype(np.int64)
-    c = np.clip(c, 0, None)
-    g = c ^ (c >> 1)
-    return ((g >> (n_bits - 1 - bit)) & 1).astype(np.float64)
-
-
 def pattern_frames(ps: PatternSet) -> list[dict[str, Any]]:
     """The frames of one pattern set: dicts with kind, axis, index, count, period_px."""
     if ps.kind in ("white", "black"):
@@ -101,24 +76,6 @@ def pattern_frames(ps: PatternSet) -> list[dict[str, Any]]:
         for a in axes
         for k in range(n)
     ]
-
-
-def pattern_value(frame: dict[str, Any], u_p: Any, v_p: Any, n_bits: int = 10) -> Any:
-    """Pattern of one frame at DMD coordinates (u_p, v_p), values in [0, 1]."""
-    kind = frame["kind"]
-    u = np.asarray(u_p, dtype=np.float64)
-    if kind == "white":
-        return np.ones_like(u)
-    if kind == "black":
-        return np.zeros_like(u)
-    x = u if frame["axis"] == "x" else np.asarray(v_p, dtype=np.float64)
-    if kind == "trapezoidal":
-        return trapezoid(x, frame["period_px"], frame["index"])
-    if kind == "sinusoidal":
-        return sinusoid(x, frame["period_px"], frame["index"], frame["count"])
-    if kind == "gray":
-        return gray_bit(x, frame["index"], n_bits)
-    raise ValueError(f"unknown pattern kind {kind!r}")
 
 
 # --------------------------------------------------------------------------- texture
@@ -519,6 +476,3 @@ class FringeSource:
         return RenderedFrame(
             photons=photons, truth=truth if truth_frame == spec.id else {}, meta=meta
         )
-
-
-PatternKind = Literal["trapezoidal", "sinusoidal", "gray", "white", "black"]
