@@ -74,18 +74,26 @@ def _devices(path: str) -> Any:
     return ProjectorDevices(cam, prj, T_cp)
 
 
-def _print_score(rep: Any, output: str) -> None:
+def _print_score(rep: Any, dataset: str, output: str) -> None:
     """The cloud against the truth, when the dataset has truth (UsageError when its truth
-    could not be read: the cloud is written all the same)."""
-    from boresim.cli import UsageError
+    cannot be read: the cloud is written all the same)."""
+    from boresim.evaluate.truth import has_truth
 
-    if rep.score_error is not None:
-        raise UsageError(f"{output} written, not scored: {rep.score_error}")
-    if rep.score is not None:
-        print(
-            f"vs truth: point error RMS {rep.score.point_rms_um:.1f} µm, distance to the true "
-            f"plane RMS {rep.score.plane_rms_um:.1f} µm"
-        )
+    if not has_truth(dataset):
+        return
+    from boresim.cli import UsageError
+    from boresim.dataset import DatasetError
+    from boresim.evaluate.projector import score_cloud
+    from boresim.evaluate.truth import open_truth
+
+    try:
+        sc = score_cloud(rep.cloud, open_truth(dataset), rep.frame_ids)
+    except (DatasetError, OSError, EOFError, KeyError, ValueError) as err:
+        raise UsageError(f"{output} written, not scored: {err}") from None
+    print(
+        f"vs truth: point error RMS {sc.point_rms_um:.1f} µm, distance to the true "
+        f"plane RMS {sc.plane_rms_um:.1f} µm"
+    )
 
 
 def run(args: argparse.Namespace) -> int:
@@ -111,5 +119,5 @@ def run(args: argparse.Namespace) -> int:
         raise StageFailure(rep.reason)
     n, source = len(rep.cloud), f"calibration {args.calibration}"
     print(f"{args.output}: {n} points of pose {rep.pose} ({args.mode}, devices from {source})")
-    _print_score(rep, args.output)
+    _print_score(rep, args.dataset, args.output)
     return 0

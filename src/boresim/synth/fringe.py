@@ -118,7 +118,7 @@ def synthesize_fringe(
     full_scale_dn: float | None = None,
     quantize: bool = False,
 ) -> SyntheticFringe:
-    """Fringe images of an analytic surface with exact truth (the issue-6 test set-up).
+    """Fringe images of an analytic surface with exact truth (the fringe tests' set-up).
 
     Parameters
     ----------

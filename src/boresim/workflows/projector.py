@@ -1,7 +1,8 @@
 """The dataset-level chains of ``boresim calibrate projector`` and ``boresim reconstruct``
 (docs/calibration.md): reading a dataset's fringe frames by board pose, decoding them,
 calibrating camera, projector and stereo, building the result; decoding one pose and
-triangulating it into a point cloud (written as PLY) and scoring it when truth is present.
+triangulating it into a point cloud (written as PLY). Scoring against the truth is
+:mod:`boresim.evaluate.projector`.
 
 Each command calls one function here with typed options and gets a typed report back:
 :func:`run_calibrate_projector` (:class:`CalibrateProjectorOptions` →
@@ -44,9 +45,7 @@ from boresim.calib.projector import (
     write_ply,
 )
 from boresim.camera import CameraModel
-from boresim.dataset import DatasetError, open_dataset
-from boresim.evaluate.projector import CloudScore, score_cloud
-from boresim.evaluate.truth import has_truth, open_truth
+from boresim.dataset import open_dataset
 from boresim.provenance import result_header
 
 Array = NDArray[np.float64]
@@ -371,15 +370,13 @@ class ReconstructReport:
     Attributes
     ----------
     pose : the board pose reconstructed. cloud : its points. output : the PLY written.
-    score : against the truth (None without truth). score_error : why a dataset with truth
-        could not be scored (the cloud is written all the same), or None.
+    frame_ids : the pose's fringe frames (where its truth is).
     """
 
     pose: int
     cloud: PointCloud
     output: str
-    score: CloudScore | None = None
-    score_error: str | None = None
+    frame_ids: list[str] = field(default_factory=list)
 
     def __bool__(self) -> bool:
         return True
@@ -390,9 +387,10 @@ class ReconstructFailure(Failure):
 
 
 def run_reconstruct(options: ReconstructOptions) -> ReconstructReport | ReconstructFailure:
-    """Decode the dataset's fringe frames, triangulate one pose, write its PLY and score it
-    when the dataset has truth. Raises :class:`ProjectorInputError` for a dataset without
-    fringe frames or a pose it does not have; no cloud is written for a failure."""
+    """Decode the dataset's fringe frames, triangulate one pose and write its PLY.
+
+    Raises :class:`ProjectorInputError` for a dataset without fringe frames or a pose it
+    does not have; no cloud is written for a failure."""
     corrs, poses = decode_dataset(options.dataset, phase=options.phase)
     if not corrs:
         raise ProjectorInputError(f"{options.dataset}: no fringe frames")
@@ -409,10 +407,4 @@ def run_reconstruct(options: ReconstructOptions) -> ReconstructReport | Reconstr
     if len(pc) == 0:  # nothing decoded (blank or saturated fringes): no empty cloud written
         return ReconstructFailure(f"pose {i}: no pixel decoded to a projector coordinate; no cloud")
     write_ply(options.output, pc.points, pc.values)
-    report = ReconstructReport(i, pc, options.output)
-    if has_truth(options.dataset):
-        try:
-            report.score = score_cloud(pc, open_truth(options.dataset), poses[i].frame_ids)
-        except (DatasetError, OSError, EOFError, KeyError, ValueError) as err:
-            report.score_error = str(err)
-    return report
+    return ReconstructReport(i, pc, options.output, list(poses[i].frame_ids))

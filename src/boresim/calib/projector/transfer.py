@@ -62,7 +62,7 @@ class CornerTransfer:
 
 def fit_homography(src: Array, dst: Array) -> Array:
     """Least-squares homography ``dst ~ H src`` (3, 3), ``H[2, 2] = 1``: the normalised DLT
-    of :func:`boresim.calib.zhang.homography_dlt` (a thin SVD: the window fits are many)."""
+    of :func:`boresim.calib.homography.homography_dlt` (a thin SVD: the window fits are many)."""
     return homography_dlt(src, dst)
 
 
