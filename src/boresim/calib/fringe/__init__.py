@@ -56,12 +56,6 @@ from boresim.calib.fringe.phase import (
     gray_bits_for_period,
     sinusoid_crlb_rad,
 )
-from boresim.calib.fringe.tolerances import (
-    DARK_DN,
-    EDGE_ERODE_PX,
-    MIN_CONTRAST,
-    MIN_MODULATION_DN,
-)
 from boresim.calib.fringe.unwrap import (
     AxisMap,
     FringeFailure,
@@ -84,8 +78,6 @@ from boresim.patterns import (
 )
 
 __all__ = [
-    "DARK_DN",
-    "EDGE_ERODE_PX",
     "FLAG_DARK",
     "FLAG_EDGE",
     "FLAG_GRAY_DISAGREES",
@@ -96,8 +88,6 @@ __all__ = [
     "FLAG_PERIOD_JUMP",
     "FLAG_SATURATED",
     "FLAG_TEMPORAL_DISAGREES",
-    "MIN_CONTRAST",
-    "MIN_MODULATION_DN",
     "AxisMap",
     "Correspondence",
     "FrameStack",
