@@ -17,9 +17,11 @@ import math
 import numpy as np
 import pytest
 
-from boresim.calib import groove as G
-from boresim.calib import laser_tolerances as tol
+from boresim.calib import laser as G
+from boresim.calib.laser import tolerances as tol
 from boresim.camera import CameraModel
+from boresim.optics import ProbeView, probe_view_nominal
+from boresim.synth.laser import synthetic_probe_stripe
 
 CAM = CameraModel.from_params(
     (1392, 1040), 1970.478, 1973.91, 666.158, 543.303, 0.0, (-0.091, 0.168, 0.0, 0.0, 0.0)
@@ -47,13 +49,13 @@ def ring(depth: float, z0: float, z1: float):
     return lambda z, th: np.where((z >= z0) & (z < z1), depth, 0.0)
 
 
-def _calibrate(view: G.ProbeView, rng: np.random.Generator, u_degree: int = 2):
+def _calibrate(view: ProbeView, rng: np.random.Generator, u_degree: int = 2):
     vref = np.nanmean(
-        [G.synthetic_probe_stripe(view, flat, [0.0], sigma_px=SIG, rng=rng) for _ in range(4)],
+        [synthetic_probe_stripe(view, flat, [0.0], sigma_px=SIG, rng=rng) for _ in range(4)],
         axis=0,
     )
     prof = [
-        G.synthetic_probe_stripe(view, stepped(t0), [0, 1, 2, 3, 4], sigma_px=SIG, rng=rng) - vref
+        synthetic_probe_stripe(view, stepped(t0), [0, 1, 2, 3, 4], sigma_px=SIG, rng=rng) - vref
         for t0 in (-0.3, -0.15, 0.0, 0.15, 0.3)  # five probe rolls
     ]
     rel = G.calibrate_depth_relation(prof, 1.0, 4, u_degree=u_degree)
@@ -69,9 +71,9 @@ def test_depth_sigma_formula() -> None:
 
 
 def test_relation_and_triangulation_noise_free() -> None:
-    view = G.probe_view_nominal(CAM, R)
-    vref = G.synthetic_probe_stripe(view, flat, [0.0])
-    v = G.synthetic_probe_stripe(view, stepped(0.0), [0, 1, 2, 3, 4])
+    view = probe_view_nominal(CAM, R)
+    vref = synthetic_probe_stripe(view, flat, [0.0])
+    v = synthetic_probe_stripe(view, stepped(0.0), [0, 1, 2, 3, 4])
     rel = G.calibrate_depth_relation([v - vref], 1.0, 4)
     assert isinstance(rel, G.DepthRelation) and rel.residual_mm < tol.DEPTH_MODEL_FLOOR_MM
     pds = G.plateau_depths(v, vref, rel, view)
@@ -91,12 +93,10 @@ def test_relation_and_triangulation_noise_free() -> None:
 
 def test_groove_arrays_1_and_2_mm() -> None:
     rng = np.random.default_rng(11)
-    view = G.probe_view_nominal(CAM, R)
+    view = probe_view_nominal(CAM, R)
     vref, rel = _calibrate(view, rng)
     for depth in (1.0, 2.0):
-        v = G.synthetic_probe_stripe(
-            view, ring(depth, 29.0, 32.0), [0, depth], sigma_px=SIG, rng=rng
-        )
+        v = synthetic_probe_stripe(view, ring(depth, 29.0, 32.0), [0, depth], sigma_px=SIG, rng=rng)
         deep = [p for p in G.plateau_depths(v, vref, rel, view) if p.relative_mm > 0.5 * depth]
         assert deep
         for p in deep:
@@ -110,9 +110,9 @@ def test_one_relation_for_the_field_is_biased_at_the_edges() -> None:
     # The paper's single relation (u_degree = 0) misreads grooves seen off the image
     # centre by several % (here 2 mm read ~1.5 % long): the wall is further and oblique.
     rng = np.random.default_rng(12)
-    view = G.probe_view_nominal(CAM, R)
+    view = probe_view_nominal(CAM, R)
     vref, rel0 = _calibrate(view, rng, u_degree=0)
-    v = G.synthetic_probe_stripe(view, ring(2.0, 29.0, 32.0), [0, 2.0])
+    v = synthetic_probe_stripe(view, ring(2.0, 29.0, 32.0), [0, 2.0])
     deep = [p for p in G.plateau_depths(v, vref, rel0, view) if p.relative_mm > 1.0]
     assert max(abs(p.relative_mm - 2.0) for p in deep) > 0.01
 
@@ -123,11 +123,11 @@ def test_wear_profile_recovered() -> None:
     def growth(z):
         return np.interp(z, [0.0, 30.0, 80.0, 150.0], [0.6, 0.4, 0.1, 0.0])
 
-    v0 = G.probe_view_nominal(CAM, R)
+    v0 = probe_view_nominal(CAM, R)
     vref, rel = _calibrate(v0, rng)
     for z_st in (0.0, 20.0, 60.0, 110.0):
-        view = G.probe_view_nominal(CAM, R, z_st)
-        v = G.synthetic_probe_stripe(view, lambda z, th: growth(z) / 2, None, sigma_px=SIG, rng=rng)
+        view = probe_view_nominal(CAM, R, z_st)
+        v = synthetic_probe_stripe(view, lambda z, th: growth(z) / 2, None, sigma_px=SIG, rng=rng)
         (p,) = G.plateau_depths(v, vref, rel, view, jump_px=5.0)
         truth = float(growth(p.z_mm))
         assert 2 * p.triangulated_mm == pytest.approx(truth, abs=2e-3)
@@ -138,7 +138,7 @@ def test_wear_profile_recovered() -> None:
 def test_mirror_tilt_depth_bias() -> None:
     """A laser-mirror tilt δ turns the sheet by 2δ; the nominal relation then reads
     d·cot(45° + 2δ)/cot 45°; the relation calibrated with the tilted probe does not."""
-    from boresim.geometry.mirrors import mirror_plane, reflect
+    from boresim.optics import mirror_plane, reflect
     from boresim.scene import Mirror
 
     delta = math.radians(0.5)
@@ -151,8 +151,8 @@ def test_mirror_tilt_depth_bias() -> None:
     assert beta0 == pytest.approx(math.pi / 4, abs=1e-12)
     assert abs(beta1 - beta0) == pytest.approx(2 * delta, rel=1e-9)  # tilt δ → 2δ
     rng = np.random.default_rng(14)
-    nominal = G.probe_view_nominal(CAM, R)
-    tilted = G.probe_view_nominal(CAM, R, sheet_rotation_rad=beta1 - beta0)
+    nominal = probe_view_nominal(CAM, R)
+    tilted = probe_view_nominal(CAM, R, sheet_rotation_rad=beta1 - beta0)
     _, rel_n = _calibrate(nominal, rng)
     vref_t, rel_t = _calibrate(tilted, rng)
     cot_only = G.tilt_depth_ratio(beta0, beta1)
@@ -162,7 +162,7 @@ def test_mirror_tilt_depth_bias() -> None:
     # camera's axis point (Z = 80 mm): perspective takes back the share L/Z of the bias.
     ratio = G.tilt_depth_ratio(beta0, beta1, laser_to_wall_mm=R, camera_to_wall_mm=80.0)
     for depth in (1.0, 2.0):
-        v = G.synthetic_probe_stripe(tilted, ring(depth, 29.0, 32.0), [0, depth])
+        v = synthetic_probe_stripe(tilted, ring(depth, 29.0, 32.0), [0, depth])
         biased = [p for p in G.plateau_depths(v, vref_t, rel_n) if p.relative_mm > 0.5 * depth]
         fair = [p for p in G.plateau_depths(v, vref_t, rel_t) if p.relative_mm > 0.5 * depth]
         bias_pred = depth * (ratio - 1.0)

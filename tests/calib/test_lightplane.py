@@ -17,9 +17,10 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from boresim.calib import lightplane as LP
+from boresim.calib import laser as LP
 from boresim.camera import CameraModel
 from boresim.geom import Plane
+from boresim.synth.laser import step_target_rows, synthesize_step_views
 from boresim.transforms import apply, euler_xyz_deg, make_T
 
 CAM = CameraModel.from_params(
@@ -27,7 +28,7 @@ CAM = CameraModel.from_params(
 )
 PHI = math.radians(30.0)
 PLANE = Plane(np.array([math.cos(PHI), 0.0, math.sin(PHI)]), math.sin(PHI) * 200.0)
-ROWS = LP.step_target_rows(3, 4, 4.0, 10.0, 5.0)
+ROWS = step_target_rows(3, 4, 4.0, 10.0, 5.0)
 FACES = [((k - 0.5) * 10.0, (k + 0.5) * 10.0) for k in range(3)]
 
 
@@ -89,7 +90,7 @@ def test_eq5_equals_line_homography_for_three_points() -> None:
 
 def test_noise_free_chain_recovers_the_plane() -> None:
     rng = np.random.default_rng(2)
-    views, truth = LP.synthesize_step_views(
+    views, truth = synthesize_step_views(
         CAM, PLANE, ROWS, POSES, face_y_mm=FACES, sigma_feature_px=0, sigma_stripe_px=0, rng=rng
     )
     res = LP.calibrate_light_plane(views, CAM)
@@ -104,7 +105,7 @@ def test_noise_free_chain_recovers_the_plane() -> None:
 
 def test_one_view_is_degenerate_collinear() -> None:
     rng = np.random.default_rng(3)
-    views, _ = LP.synthesize_step_views(
+    views, _ = synthesize_step_views(
         CAM,
         PLANE,
         ROWS,
@@ -132,7 +133,7 @@ def _monte_carlo(sig_f: float, sig_s: float, n: int, seed: int) -> dict[str, flo
             apply(T, X)
             for T, X in zip(
                 POSES,
-                LP.synthesize_step_views(
+                synthesize_step_views(
                     CAM,
                     PLANE,
                     ROWS,
@@ -148,7 +149,7 @@ def _monte_carlo(sig_f: float, sig_s: float, n: int, seed: int) -> dict[str, flo
     )
     ang, off, cp, reported = [], [], [], []
     for _ in range(n):
-        views, _ = LP.synthesize_step_views(
+        views, _ = synthesize_step_views(
             CAM,
             PLANE,
             ROWS,
@@ -199,7 +200,7 @@ def test_plane_error_with_feature_noise() -> None:
 def test_table2_distances() -> None:
     """Seed 1 Table 2 in shape: 4 feature points of a row lying in the light plane."""
     rng = np.random.default_rng(6)
-    views, _ = LP.synthesize_step_views(
+    views, _ = synthesize_step_views(
         CAM,
         PLANE,
         ROWS,

@@ -16,8 +16,8 @@ import math
 import numpy as np
 import pytest
 
-from boresim.calib import laser_tolerances as tol
 from boresim.calib import stripe as S
+from boresim.calib.laser import tolerances as tol
 
 W_PX = 2.0
 SLANT = 0.0137  # px per row: the sub-pixel phase sweeps through a pixel over 73 rows

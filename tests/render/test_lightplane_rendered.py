@@ -17,7 +17,7 @@ from pathlib import Path
 import numpy as np
 
 from boresim import cli
-from boresim.calib import lightplane as LP
+from boresim.calib import laser as LP
 from boresim.dataset import open_dataset
 from boresim.evaluate.laser import score_light_plane
 from boresim.evaluate.truth import open_truth
@@ -47,17 +47,17 @@ def test_light_plane_from_rendered_step_target(tmp_path: Path, variant: str) -> 
     ds = open_dataset(tmp_path / "ds")
     truth = open_truth(tmp_path / "ds")
     r = LP.light_plane_dataset(ds, truth.camera_model())
-    res = r["result"]
+    res = r.result
     assert isinstance(res, LP.LightPlaneResult), getattr(res, "reason", "")
     # 8 crossing views × 3 rows; the Table-2 view gives none (stripe along its row)
     assert len(res.fit.points) == 3 * (len(scene.trajectory.target_poses) - 1)
-    block = {**res.to_dict(), "dots_px": r["dots"], "table2": r["table2"]}
+    block = {**res.to_dict(), "dots_px": r.dots, "table2": r.table2}
     sc = score_light_plane(block, truth)
     assert 0 < sc["dot_rms_px"] < 0.2
     assert sc["angle_bound_ratio"] <= BOUND_FACTOR, sc
     assert sc["offset_bound_ratio"] <= BOUND_FACTOR, sc
-    t2 = r["table2"]
-    assert t2["check_views"] == [r["views"][-1]]
+    t2 = r.table2
+    assert t2["check_views"] == [r.views[-1]]
     assert set(t2["distances"]) == set(LP.SEED1_TABLE2_MM)
     for k, v in t2["distances"].items():
         assert 0 < v["std_mm"] < 0.02, (k, v)
@@ -83,7 +83,7 @@ def test_light_plane_preset_exposure_fails_with_reason(tmp_path: Path, variant: 
     d["trajectory"]["target_poses"] = d["trajectory"]["target_poses"][:2]
     render_dataset(scene_from_dict(d), tmp_path / "ds", variant=variant)
     cam = open_truth(tmp_path / "ds").camera_model()
-    res = LP.light_plane_dataset(open_dataset(tmp_path / "ds"), cam)["result"]
+    res = LP.light_plane_dataset(open_dataset(tmp_path / "ds"), cam).result
     assert not res and ("stripe points" in res.reason or "views" in res.reason), res.reason
     # through the CLI: exit 1, and an earlier LASER.json is not replaced by the failure
     laser = tmp_path / "laser.json"

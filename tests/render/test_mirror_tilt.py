@@ -23,13 +23,16 @@ from typing import Any
 import numpy as np
 import pytest
 
-from boresim.calib import groove as G
+from boresim.calib import laser as G
+from boresim.calib.measure.cylinder import score_plateaus
 from boresim.dataset import open_dataset
 from boresim.evaluate.truth import open_truth
 from boresim.geom import Plane
+from boresim.optics import ProbeView, sheet_planes_probe, working_distance_mm
 from boresim.render.pipeline import render_dataset
-from boresim.render.probe import sheet_planes_probe, working_distance_mm
 from boresim.scene import Scene, load_scene, scene_from_dict, scene_to_dict, with_image_scale
+from boresim.synth.laser import sheet_error_bias
+from boresim.workflows.laser import calibrate_laser_dataset
 
 PRESET = Path(__file__).resolve().parents[2] / "scenes" / "seed1_cylinder.toml"
 TILT_DEG = 0.5
@@ -110,20 +113,20 @@ def measured(tmp_path_factory: pytest.TempPathFactory, variant: str) -> dict[str
     # nominal frames through the rig's plane (exact: no tilt), tilted frames through their
     # own true plane (the last test); the others replace it
     fn, ft = G.stripe_frames_profiles(dn, camera), G.stripe_frames_profiles(dt, camera, true_tilted)
-    cal, ref, steps = G.calibrate_laser_dataset(fn, G.part_info(dn)["part"])
+    cal, ref, steps = calibrate_laser_dataset(fn, G.part_info(dn).part)
     assert isinstance(cal, G.LaserCalibration), getattr(cal, "reason", "")
     assert len(ref) == 1 and len(steps) == 3
     # the operator: nominal relation and plane; the reference stripe re-taken on the smooth
     # bore with the probe as it is (the tilted probe's first frame)
     assert G.feature_at(G.part_features(dt), ft[0]["z_mm"], 0.0)["id"] == "bore"
     operator = dataclasses.replace(cal, v_ref_px=ft[0]["v"])
-    view_nominal: G.ProbeView = fn[0]["view"]
+    view_nominal: ProbeView = fn[0]["view"]
     noise = dn.noise_model
     feats = G.part_features(dn)
-    grooves_n = [s for s in G.score_plateaus(fn, cal, feats, noise) if "groove" in s.feature]
-    grooves_t = [s for s in G.score_plateaus(ft, operator, feats, noise) if "groove" in s.feature]
+    grooves_n = [s for s in score_plateaus(fn, cal, feats, noise) if "groove" in s.feature]
+    grooves_t = [s for s in score_plateaus(ft, operator, feats, noise) if "groove" in s.feature]
     # predictions from the exact sheet geometry (station-independent for constant depths)
-    pred = {d: G.sheet_error_bias(view_nominal, ft[0]["view"], d) for d in (0.0, 1.0, 2.0)}
+    pred = {d: sheet_error_bias(view_nominal, ft[0]["view"], d) for d in (0.0, 1.0, 2.0)}
     return {
         "frames_t": ft,
         "operator": operator,

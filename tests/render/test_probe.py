@@ -8,8 +8,8 @@ import numpy as np
 import pytest
 import trimesh
 
+from boresim import optics as P
 from boresim.camera import CameraModel
-from boresim.render import probe as P
 from boresim.scene import Laser, Mirror, Probe, ProbePose
 from boresim.transforms import apply, apply_dir
 

@@ -11,12 +11,14 @@ from pathlib import Path
 
 import numpy as np
 
-from boresim.calib import groove as G
-from boresim.calib import laser_tolerances as tol
+from boresim.calib import laser as G
+from boresim.calib.laser import tolerances as tol
+from boresim.calib.measure.cylinder import score_plateaus
 from boresim.dataset import open_dataset
 from boresim.evaluate.truth import open_truth
 from boresim.render.pipeline import render_dataset
 from boresim.scene import Scene, load_scene, scene_from_dict, scene_to_dict, with_image_scale
+from boresim.workflows.laser import calibrate_laser_dataset
 
 PRESET = Path(__file__).resolve().parents[2] / "scenes" / "seed1_cylinder.toml"
 
@@ -52,11 +54,11 @@ def test_groove_depths_on_rendered_cylinder(tmp_path: Path, variant: str) -> Non
     camera = open_truth(tmp_path / "ds").camera_model()
     frames = G.stripe_frames_profiles(ds, camera)  # the rig's plane: exact on the ideal rig
     assert len(frames) == len(STATIONS)
-    cal, ref, steps = G.calibrate_laser_dataset(frames, G.part_info(ds)["part"])
+    cal, ref, steps = calibrate_laser_dataset(frames, G.part_info(ds).part)
     assert isinstance(cal, G.LaserCalibration), getattr(cal, "reason", "")
     assert len(ref) == 1 and len(steps) == 3
     assert cal.relation.residual_mm < tol.DEPTH_MODEL_FLOOR_MM
-    scores = G.score_plateaus(frames, cal, G.part_features(ds), ds.noise_model)
+    scores = score_plateaus(frames, cal, G.part_features(ds), ds.noise_model)
     grooves = {s.feature: s for s in scores if "groove" in s.feature}
     assert "s3.groove1" in grooves and "s4.groove1" in grooves, sorted(grooves)
     for s in grooves.values():

@@ -186,7 +186,7 @@ def step_rig(ctx: DemoContext) -> Section:
 def step_build(ctx: DemoContext) -> Section:
     """Build the seed 1 calibration cylinder as built and tabulate its features."""
     from boresim import geometry
-    from boresim.calib.groove import features_of
+    from boresim.calib.laser.dataset import features_of
     from boresim.rig import nominal_rig
 
     scene = _scene(ctx, "seed1_cylinder")

@@ -46,8 +46,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from boresim.calib import groove as G
-from boresim.calib import laser_tolerances as tol
+from boresim.calib import laser as G
+from boresim.calib.laser import tolerances as tol
 
 Array = NDArray[np.float64]
 log = logging.getLogger(__name__)

@@ -53,8 +53,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from boresim.calib import laser_tolerances as ltol
 from boresim.calib.failure import Failure
+from boresim.calib.laser import tolerances as ltol
 from boresim.camera import CameraModel, undistort_normalized
 from boresim.transforms import apply, make_T
 

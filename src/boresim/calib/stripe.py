@@ -50,7 +50,7 @@ from typing import Any, Literal
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from boresim.calib import laser_tolerances as tol
+from boresim.calib.laser import tolerances as tol
 
 Array = NDArray[np.float64]
 log = logging.getLogger(__name__)

@@ -4,16 +4,17 @@ The laser calibration of a mirror probe from what the rig records, with a calibr
 
 - ``light_plane`` frames (the 3D step target) give the light plane by cross-ratio (seed 1
   §3.3, Eq. 5), with its uncertainty and seed 1 Table 2
-  (:func:`boresim.calib.lightplane.light_plane_dataset`);
+  (:func:`boresim.calib.laser.dataset.light_plane_dataset`);
 - ``stripe`` frames of the calibration cylinder give the depth–displacement relation (seed
-  1 §4.3, :func:`boresim.calib.groove.calibrate_laser_dataset`): frames on the smooth bore
+  1 §4.3, :func:`boresim.workflows.laser.calibrate_laser_dataset`): frames on the smooth bore
   give the reference stripe, frames on the stepped grooves the relation. Stripes are placed
   on the part through the calibrated plane (or the rig's nominal one when no light-plane
   frames are given) and the probe as drawn at the commanded stations.
 
 LASER.json holds both; ``boresim measure`` reads it. When a dataset has ``truth/``, the
 result is scored into ``LASER.score.json`` (:mod:`boresim.evaluate.laser`); the result file
-itself is the same with or without it.
+itself is the same with or without it. The chain is
+:func:`boresim.workflows.laser.calibrate_laser`; this module parses, prints and writes.
 """
 
 from __future__ import annotations
@@ -42,124 +43,53 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from boresim.calib import groove as G
-    from boresim.calib import lightplane as LP
     from boresim.calib.result import CameraFileError, read_camera
     from boresim.cli import StageFailure, UsageError
-    from boresim.commands import console
+    from boresim.commands import check_camera_fits, console, write_result
+    from boresim.commands.score import score_if_truth
     from boresim.dataset import DatasetError, open_dataset
-    from boresim.provenance import result_header
+    from boresim.workflows.laser import LaserInputError, LaserOptions, calibrate_laser
 
     try:
         camera = read_camera(args.camera)
         dss = [open_dataset(d, validate=True) for d in args.datasets]
     except (DatasetError, CameraFileError) as err:
         raise UsageError(str(err)) from None
-    from boresim.commands import check_camera_fits
-
     check_camera_fits(camera, args.camera, dss)
-    lp_sets = [ds for ds in dss if any(True for _ in ds.of_kind("light_plane"))]
-    cyl_sets = [
-        ds
-        for ds in dss
-        if any(True for _ in ds.of_kind("stripe"))
-        and G.part_info(ds)["kind"] == "calibration_cylinder"
-    ]
-    unused = [str(ds.root) for ds in dss if ds not in lp_sets and ds not in cyl_sets]
-    if unused:
-        raise UsageError(
-            f"{', '.join(unused)}: calibrate laser needs light_plane frames (step target) or "
-            "stripe frames of a calibration cylinder; this has neither"
-        )
+    opts = LaserOptions(camera, args.camera, dss, args.datasets, args.method, args.u_degree)
+    try:
+        report = calibrate_laser(opts)
+    except LaserInputError as err:
+        raise UsageError(str(err)) from None
     con = console()
-    payload: dict[str, Any] = {
-        **result_header("laser_calibration"),
-        "inputs": [Path(d).name for d in args.datasets],
-        "camera": {"file": Path(args.camera).name, **_camera_block(camera)},
-        "method": args.method,
-        "light_plane": None,
-        "depth_relation": None,
-    }
-    failures: list[str] = []
-    plane = None
-    if lp_sets:
-        if len(lp_sets) > 1:
-            raise UsageError("give one step-target (light_plane) dataset")
-        lp = LP.light_plane_dataset(lp_sets[0], camera, args.method)
-        payload["light_plane"] = _light_plane_block(lp)
-        _print_light_plane(con, lp)
-        if isinstance(lp["result"], LP.LightPlaneResult):
-            plane = lp["result"].plane
-        else:
-            failures.append(f"light plane: {lp['result'].reason}")
-    if cyl_sets:
-        if len(cyl_sets) > 1:
-            raise UsageError("give one calibration-cylinder dataset")
-        ds = cyl_sets[0]
-        frames = G.stripe_frames_profiles(ds, camera, plane, args.method)
-        cal, smooth, stepped = G.calibrate_laser_dataset(
-            frames, G.part_info(ds)["part"], u_degree=args.u_degree
-        )
-        if isinstance(cal, G.LaserCalibration):
-            payload["depth_relation"] = {
-                "ok": True,
-                "dataset": ds.root.name,
-                "plane": "calibrated" if plane is not None else "nominal (rig.json)",
-                **cal.to_dict(),
-                "stripes_v_px": {
-                    f["frame"]["id"]: [None if v != v else round(float(v), 5) for v in f["v"]]
-                    for f in frames
-                },
-            }
-            _print_relation(con, cal, smooth, stepped)
-        else:
-            payload["depth_relation"] = {"ok": False, "reason": cal.reason}
-            failures.append(f"depth relation: {cal.reason}")
+    _print_report(con, report)
     out = Path(args.output)
-    from boresim.commands import write_result
-
-    if failures:  # a part failed: the previous LASER.json (if any) stays
-        failed_file = write_result(out, payload, ok=False)
-        raise StageFailure(f"{'; '.join(failures)} (report in {failed_file})")
-    write_result(out, payload, ok=True)
+    if report.failures:  # a part failed: the previous LASER.json (if any) stays
+        failed_file = write_result(out, report.payload, ok=False)
+        raise StageFailure(f"{'; '.join(report.failures)} (report in {failed_file})")
+    write_result(out, report.payload, ok=True)
     written = [str(out)]
-    from boresim.commands.score import score_if_truth
-
-    if scored := score_if_truth(out, *[ds.root for ds in dss]):
+    if scored := score_if_truth(out, *report.dataset_roots):
         written.append(str(scored.path))
     con.print("wrote " + ", ".join(written))
     return 0
 
 
-def _camera_block(camera: Any) -> dict[str, Any]:
-    return {
-        "image_size": list(camera.image_size),
-        "K": camera.K.tolist(),
-        "dist": camera.dist.tolist(),
-    }
+def _print_report(con: Any, report: Any) -> None:
+    if report.light_plane is not None:
+        _print_light_plane(con, report.light_plane)
+    rel = report.depth_relation
+    if rel is not None and rel.calibration:
+        _print_relation(con, rel.calibration, rel.reference_frames, rel.step_frames)
 
 
-def _light_plane_block(lp: dict[str, Any]) -> dict[str, Any]:
-    from boresim.calib import lightplane as LP
-
-    res = lp["result"]
-    base = {
-        "views": lp["views"],
-        "dots_px": lp["dots"],
-        "dot_reprojection_px": lp["dot_reprojection_px"],
-    }
-    if not isinstance(res, LP.LightPlaneResult):
-        return {"ok": False, "reason": res.reason, **base}
-    return {**res.to_dict(), **base, "table2": lp.get("table2")}
-
-
-def _print_light_plane(con: Any, lp: dict[str, Any]) -> None:
+def _print_light_plane(con: Any, lp: Any) -> None:
     from rich.table import Table
 
-    from boresim.calib import lightplane as LP
+    from boresim.calib.laser.lightplane import LightPlaneResult
 
-    res = lp["result"]
-    if not isinstance(res, LP.LightPlaneResult):
+    res = lp.result
+    if not isinstance(res, LightPlaneResult):
         con.print(f"[red]light plane failed:[/red] {res.reason}")
         return
     t = Table(title=f"light plane (seed 1 Eq. 5), {len(res.fit.points)} control points")
@@ -175,15 +105,15 @@ def _print_light_plane(con: Any, lp: dict[str, Any]) -> None:
         f"{1e3 * res.fit.angle_std_rad:.3f} mrad / {1e3 * res.fit.offset_std_mm:.1f} µm",
     )
     t.add_row("control-point residual σ̂", f"{1e3 * res.fit.sigma_mm:.1f} µm")
-    t.add_row("dot reprojection RMS (PnP)", f"{lp['dot_reprojection_px']:.3f} px")
+    t.add_row("dot reprojection RMS (PnP)", f"{lp.dot_reprojection_px:.3f} px")
     for note in res.notes:
         t.add_row("note", note)
     con.print(t)
-    dist = (lp.get("table2") or {}).get("distances") or {}
+    dist = (lp.table2 or {}).get("distances") or {}
     if not dist:
         con.print("Table 2: no view has the stripe along a row (pose a row in the plane)")
         return
-    t2 = Table(title=f"seed 1 Table 2 (views {', '.join(lp['table2']['check_views'])})")
+    t2 = Table(title=f"seed 1 Table 2 (views {', '.join(lp.table2['check_views'])})")
     for c in ("pair", "standard mm", "measured mm", "error µm", "σ pred µm", "paper error µm"):
         t2.add_column(c)
     for k, v in dist.items():

@@ -37,7 +37,7 @@ def _laser(path: str | None) -> tuple[Any, Any]:
     import json
     from pathlib import Path
 
-    from boresim.calib import groove as G
+    from boresim.calib import laser as G
     from boresim.cli import UsageError
     from boresim.geom import Plane
 
@@ -73,7 +73,7 @@ def _laser(path: str | None) -> tuple[Any, Any]:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from boresim.calib import groove as G
+    from boresim.calib import laser as G
     from boresim.calib.result import CameraFileError, read_camera
     from boresim.cli import UsageError
     from boresim.dataset import DatasetError, open_dataset
@@ -96,7 +96,7 @@ def run(args: argparse.Namespace) -> int:
         "camera": Path(args.camera).name,
         "laser": Path(args.laser).name if args.laser else None,
         "plane": "calibrated" if plane is not None else "nominal (rig.json)",
-        "part": info["kind"],
+        "part": info.kind,
     }
     if not any(True for _ in ds.of_kind("stripe")):
         raise UsageError(f"{args.dataset}: the dataset has no stripe frames to measure")
@@ -104,7 +104,7 @@ def run(args: argparse.Namespace) -> int:
 
     # one run writes the folder at a time: its PLY, JSON and PNG are one run's
     with folder_lock(out, wait=True):
-        if info["kind"] == "rifled_bore":
+        if info.kind == "rifled_bore":
             return _run_rifled(args, ds, out, camera, plane, head)
         return _run_cylinder(args, ds, out, camera, cal, plane, head)
 
@@ -112,7 +112,7 @@ def run(args: argparse.Namespace) -> int:
 def _run_cylinder(
     args: argparse.Namespace, ds: Any, out: Any, camera: Any, cal: Any, plane: Any, head: Any
 ) -> int:
-    from boresim.calib import groove as G
+    from boresim.calib.measure import cylinder as G
     from boresim.calib.result import write_json_atomic
     from boresim.cli import StageFailure
 
@@ -223,7 +223,8 @@ def _run_rifled(
     from rich.table import Table
 
     from boresim.calib import bore as B
-    from boresim.calib import groove as G
+    from boresim.calib import laser as G
+    from boresim.calib.measure.cylinder import write_ply
     from boresim.calib.result import write_json_atomic
     from boresim.commands import console
 
@@ -239,7 +240,7 @@ def _run_rifled(
         raise StageFailure(f"rifled-bore measurement failed: {getattr(m, 'reason', '')}")
     assert isinstance(m, B.BoreMeasurement)
     out.mkdir(parents=True, exist_ok=True)
-    G.write_ply(out / "surface.ply", m.points_bore_mm)
+    write_ply(out / "surface.ply", m.points_bore_mm)
     write_json_atomic(out / "measure.json", {**head, **m.to_dict()})
     con = console()
     t = Table(title="rifled bore per station: land / floor radius, depth, diameter")

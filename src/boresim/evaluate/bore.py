@@ -17,7 +17,7 @@ from boresim.evaluate.truth import Truth
 def score_bore(payload: dict[str, Any], truth: Truth) -> dict[str, Any]:
     """The ``score`` section of a rifled-bore measurement (module docstring)."""
     from boresim.calib import bore as B
-    from boresim.calib.groove import features_of
+    from boresim.calib.laser.dataset import features_of
 
     feats = features_of(truth.part) or {}
     radius = B._truth_radius(feats) if feats else None

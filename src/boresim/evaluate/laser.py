@@ -37,7 +37,9 @@ def _truth_with(truths: list[Truth], frame_ids: list[str]) -> Truth | None:
 
 def score_light_plane(block: dict[str, Any], truth: Truth) -> dict[str, Any]:
     """The light-plane part of :func:`score_laser`."""
-    from boresim.calib import lightplane as LP
+    from boresim.calib.laser import dataset as LD
+    from boresim.calib.laser import plane as LP
+    from boresim.calib.laser.lightplane import LightPlaneResult
     from boresim.dataset import open_dataset
 
     ids = list((block.get("dots_px") or {}).keys())
@@ -66,11 +68,11 @@ def score_light_plane(block: dict[str, Any], truth: Truth) -> dict[str, Any]:
         )
         # the same procedure with the true camera: what the plane would be without the
         # camera calibration's error
-        ideal = LP.light_plane_dataset(open_dataset(truth.root), truth.camera_model())
-        dist = ((ideal.get("table2") or {}).get("distances")) or {}
+        ideal = LD.light_plane_dataset(open_dataset(truth.root), truth.camera_model())
+        dist = ((ideal.table2 or {}).get("distances")) or {}
         out["table2_true_camera"] = {k: v["error_mm"] for k, v in dist.items()}
-        res = ideal["result"]
-        if isinstance(res, LP.LightPlaneResult):
+        res = ideal.result
+        if isinstance(res, LightPlaneResult):
             out["true_camera_angle_error_mrad"] = 1e3 * LP.plane_angle_rad(res.plane, true)
             out["true_camera_offset_error_um"] = 1e3 * LP.plane_offset_error_mm(res.plane, true)
     t2 = (block.get("table2") or {}).get("distances") or {}
@@ -115,7 +117,7 @@ def score_laser(payload: dict[str, Any], truths: list[Truth]) -> dict[str, Any]:
 
 def true_feature_depths(truth: Truth) -> dict[str, float]:
     """Feature id → as-built depth (mm) of the true part."""
-    from boresim.calib.groove import features_of
+    from boresim.calib.laser.dataset import features_of
 
     feats = features_of(truth.part) or {}
     out = {str(f["id"]): float(f["depth_mm"]) for f in feats.get("features", [])}

@@ -10,7 +10,6 @@ target frame (see ``analytic``, ``mirrors`` and ``targets``, and docs/geometry.m
 
 from __future__ import annotations
 
-from boresim.geometry.mirrors import mirror_frame, mirror_plane, reflect
 from boresim.geometry.stage import (
     GEOMETRY_HASH_FIELDS,
     Geometry,
@@ -19,6 +18,7 @@ from boresim.geometry.stage import (
     geometry_key,
     write_atomic,
 )
+from boresim.optics import mirror_frame, mirror_plane, reflect
 
 __all__ = [
     "GEOMETRY_HASH_FIELDS",

@@ -36,8 +36,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from boresim import optics as P
 from boresim.geom import Plane
-from boresim.render import probe as P
 from boresim.render.frames import FrameSpec, RenderedFrame
 from boresim.scene import Scene, StepTarget
 from boresim.transforms import Array, apply

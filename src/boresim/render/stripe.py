@@ -51,9 +51,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from boresim import optics as P
 from boresim.camera import CameraModel
 from boresim.geom import Plane, clip_halfspace
-from boresim.render import probe as P
 from boresim.render import profile
 from boresim.render.camera import render_pixels
 from boresim.render.frames import FrameSpec, RenderedFrame

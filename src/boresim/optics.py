@@ -1,5 +1,7 @@
-"""Mirror-probe optics for the renderer (pure numpy, no mitsuba; docs/geometry.md,
-docs/rendering.md).
+"""Optics of the mirror probe, unfolded (pure numpy, no mitsuba; docs/geometry.md,
+docs/rendering.md): mirror frames, light-sheet planes, probe views and ray tracing, for
+the CAD (:mod:`boresim.geometry`), the renderer (:mod:`boresim.render`) and the
+measurement (:mod:`boresim.calib.laser`).
 
 The probe (seed 1 Fig. 1) has two flat elliptical mirrors. Mitsuba cannot sample the path
 laser → mirror → diffuse wall → mirror → pinhole (two delta ends and specular links), so the
@@ -8,7 +10,7 @@ camera mirror and the laser across the laser mirror, and the wall is rendered di
 those virtual poses. This module holds everything that unfolding needs and a plain ray
 tracer through the real mirror geometry that checks it.
 
-Frames (docs/conventions.md; the probe frame is fixed by :mod:`boresim.geometry.mirrors`):
+Frames (docs/conventions.md):
 
 - ``probe``: camera centre at the origin looking along +z; the camera mirror sends the view
   to +x; the laser on the axis at ``laser_z_mm`` shines along −z.
@@ -26,8 +28,20 @@ Frames (docs/conventions.md; the probe frame is fixed by :mod:`boresim.geometry.
   The sheet is the plane ``y_laser = 0`` before reflection. ``laser_virtual`` is its image
   across the laser mirror.
 
-Mirror tilt errors rotate a mirror about its centre (see :mod:`boresim.geometry.mirrors`),
-so a tilt δ about the probe y axis turns the reflected sheet by 2δ.
+Mirrors (:func:`mirror_frame`): both centred on the axis and facing +x (seed 1 Fig. 1).
+
+- Camera mirror (plane at ``a`` to the axis): reflecting normal ``n = (cos a, 0, −sin a)``.
+  A camera ray travelling +z leaves along ``(sin 2a, 0, cos 2a)``: +x for a = 45°.
+- Laser mirror: ``n = (cos a, 0, sin a)``. The beam travelling −z leaves along
+  ``(sin 2a, 0, −cos 2a)``: at 2a to the axis, outward to +x and on towards the camera
+  (45° for a = 22.5°), so it meets the wall of radius R at ``laser_mirror.z − R/tan 2a``.
+- Tilt error ``(δy, δx)``: ``R_err = R_y(δy) · R_x(δx)`` applied about the mirror centre to
+  the nominal orientation; δy (in the plane of incidence) deflects the reflected ray by 2δy,
+  so the reflected sheet turns by 2δ.
+- Mirror local frame (``T_probe_mirror``): columns ``(e_w, e_h, n)`` with ``e_w`` the width
+  axis (probe +y when untilted), ``e_h`` the height axis (in the plane, in the x–z plane)
+  and ``n`` the reflecting normal; ``e_w × e_h = n``. The reflecting face is the plane
+  through the centre; the body lies behind it (``−n``), ``thickness_mm`` thick.
 """
 
 from __future__ import annotations
@@ -67,30 +81,48 @@ T_PROBE_CAM: Array = make_T(
 RAY_EPS_MM = 1e-9
 
 
-def _mirror_frame_fallback(mirror: Mirror, role: MirrorRole) -> Array:
-    # Same convention as boresim.geometry.mirrors.mirror_frame (used when that module is
-    # absent): columns (e_w, e_h, n), tilt R_y(δy)·R_x(δx) about the centre.
+def mirror_frame(mirror: Mirror, role: MirrorRole) -> Array:
+    """``T_probe_mirror`` (4x4): mirror local frame (e_w, e_h, n; origin at its centre).
+
+    Parameters
+    ----------
+    mirror : Mirror
+        The scene's mirror (``z_mm``, ``angle_deg``, ``tilt_error_deg``).
+    role : {"camera", "laser"}
+        Which mirror: it fixes the side the reflecting face looks to (−z for the camera
+        mirror, +z for the laser mirror).
+    """
     a = math.radians(mirror.angle_deg)
     e_w = np.array([0.0, 1.0, 0.0])
-    s = 1.0 if role == "camera" else -1.0
-    e_h = np.array([s * math.sin(a), 0.0, math.cos(a)])
+    if role == "camera":
+        e_h = np.array([math.sin(a), 0.0, math.cos(a)])
+    elif role == "laser":
+        e_h = np.array([-math.sin(a), 0.0, math.cos(a)])
+    else:
+        raise ValueError(f"mirror role must be 'camera' or 'laser', not {role!r}")
     n = np.cross(e_w, e_h)
+    R_nom = np.column_stack([e_w, e_h, n])
     dy, dx = (math.radians(t) for t in mirror.tilt_deg)
-    R = rot_y(dy) @ rot_x(dx) @ np.column_stack([e_w, e_h, n])
-    return make_T(R, (0, 0, mirror.z_actual_mm))
+    R_err = rot_y(dy) @ rot_x(dx)
+    return make_T(R_err @ R_nom, (0.0, 0.0, mirror.z_actual_mm))
 
 
-def mirror_frame(mirror: Mirror, role: MirrorRole) -> Array:
-    """``T_probe_mirror`` (4x4 float64): columns ``(e_w, e_h, n)``, origin at the centre.
+def mirror_plane(mirror: Mirror, role: MirrorRole) -> tuple[Array, Array]:
+    """The reflecting plane: ``(point, normal)``, each (3,) float64 in the probe frame (mm).
 
-    Uses :func:`boresim.geometry.mirrors.mirror_frame` (the CAD's own definition) when it
-    can be imported, else the same formula here.
+    ``normal`` is the unit normal of the reflecting face (pointing to the side light comes
+    from). Reflect a direction with :func:`reflect`.
     """
-    try:
-        from boresim.geometry.mirrors import mirror_frame as geo_frame
-    except ImportError:  # pragma: no cover - geometry package absent
-        return _mirror_frame_fallback(mirror, role)
-    return np.asarray(geo_frame(mirror, role), dtype=np.float64)
+    T = mirror_frame(mirror, role)
+    return T[:3, 3].copy(), T[:3, 2].copy()
+
+
+def reflect(direction: Any, normal: Any) -> Array:
+    """Mirror-reflect (N, 3) or (3,) directions off a plane of unit ``normal``."""
+    d = np.asarray(direction, dtype=np.float64)
+    n = np.asarray(normal, dtype=np.float64)
+    n = n / np.linalg.norm(n)
+    return np.asarray(d - 2.0 * (d @ n)[..., None] * n)
 
 
 @dataclass(frozen=True)
@@ -472,3 +504,55 @@ def meta_block(probe: Probe, T_bore_probe_: ArrayLike) -> dict[str, Any]:
             "normal_probe": laser_mirror(probe).normal.tolist(),
         },
     }
+
+
+# --------------------------------------------------------------------------- probe views
+
+
+@dataclass(frozen=True)
+class ProbeView:
+    """What one stripe frame needs for triangulation.
+
+    Attributes
+    ----------
+    camera : intrinsics. plane_cam : light plane in the (mirror-unfolded) camera frame.
+    T_bore_cam : (4, 4) — unfolded camera frame → bore frame (det −1 through one mirror;
+        the probe as drawn at the commanded station, :func:`rig_view`).
+    radius_mm : nominal bore radius R (depth = r − R).
+    """
+
+    camera: CameraModel
+    plane_cam: Plane
+    T_bore_cam: Array
+    radius_mm: float
+
+
+def probe_view_nominal(
+    camera: CameraModel,
+    radius_mm: float,
+    station_z_mm: float = 0.0,
+    *,
+    camera_mirror_z_mm: float = 30.0,
+    laser_mirror_z_mm: float = 80.0,
+    sheet_rotation_rad: float = 0.0,
+) -> ProbeView:
+    """The seed 1 probe unfolded (the renderer's conventions, above).
+
+    Virtual camera at ``(−z_cm, 0, z_cm)`` (the camera at the probe origin reflected in the
+    45° mirror at ``z_cm``) looking along +x: x_cam = −y_bore, y_cam = +z_bore (image rows
+    run along the axis), z_cam = +x_bore; improper (det −1). The sheet leaves the laser
+    mirror at ``z_lm`` on the axis along ``(sin β, 0, −cos β)`` with β = 45° +
+    ``sheet_rotation_rad``, its fan along y.
+    """
+    R_cv = np.column_stack([[0.0, -1.0, 0.0], [0.0, 0.0, 1.0], [1.0, 0.0, 0.0]])
+    T = np.eye(4)
+    T[:3, :3] = R_cv
+    T[:3, 3] = (-camera_mirror_z_mm, 0.0, camera_mirror_z_mm + station_z_mm)
+    beta = math.pi / 4 + sheet_rotation_rad
+    d_out = np.array([math.sin(beta), 0.0, -math.cos(beta)])
+    n = np.cross(np.array([0.0, 1.0, 0.0]), d_out)
+    n /= np.linalg.norm(n)
+    p0 = np.array([0.0, 0.0, laser_mirror_z_mm + station_z_mm])
+    plane_bore = Plane(n, float(n @ p0), "bore")
+    plane_cam = plane_bore.transformed(np.linalg.inv(T), "cam")
+    return ProbeView(camera, plane_cam, T, float(radius_mm))
