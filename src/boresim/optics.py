@@ -517,7 +517,8 @@ class ProbeView:
     ----------
     camera : intrinsics. plane_cam : light plane in the (mirror-unfolded) camera frame.
     T_bore_cam : (4, 4) — unfolded camera frame → bore frame (det −1 through one mirror;
-        the probe as drawn at the commanded station, :func:`rig_view`).
+        the probe as drawn at the commanded station,
+        :func:`boresim.calib.laser.dataset.rig_view`).
     radius_mm : nominal bore radius R (depth = r − R).
     """
 

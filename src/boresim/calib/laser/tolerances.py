@@ -1,10 +1,12 @@
 """Every numerical tolerance and default of the laser-stripe chain, in one place.
 
-Stripe centre extraction (:mod:`boresim.calib.stripe`), light-plane calibration
-(:mod:`boresim.calib.lightplane`) and groove / wear measurement (:mod:`boresim.calib.groove`)
-read their defaults from here; tests import these names so that a tolerance and the check
-that uses it cannot drift apart. (Kept apart from :mod:`boresim.calib.tolerances`, which
-belongs to the camera calibration; they may be merged.)
+Stripe centre extraction (:mod:`boresim.calib.stripe`), the dots of the step target
+(:mod:`boresim.calib.dots`), light-plane calibration (:mod:`boresim.calib.laser.lightplane`)
+and groove / wear measurement (:mod:`boresim.calib.laser.depth`,
+:mod:`boresim.calib.measure`) read their defaults from here; tests import these names so
+that a tolerance and the check that uses it cannot drift apart. (Kept apart from
+:mod:`boresim.calib.tolerances`, which belongs to the camera calibration; they may be
+merged.)
 """
 
 from __future__ import annotations
