@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from boresim.camera import CameraModel
-from boresim.dataset import DatasetError, DatasetWriter, camera_json, open_dataset
+from boresim.camera import CameraModel, camera_json
+from boresim.dataset import DatasetError, DatasetWriter, open_dataset
 from boresim.evaluate.truth import TruthError, has_truth, open_truth
 
 CAM = CameraModel.from_params((64, 48), 100.0, 101.0, 31.5, 23.5, dist=(0.1, 0, 0, 0, 0))

@@ -10,7 +10,9 @@ depends on numpy only.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from dataclasses import dataclass, field
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -30,8 +32,9 @@ def distort_normalized(xy: ArrayLike, dist: ArrayLike) -> Array:
     return np.stack([xd, yd], axis=-1)
 
 
-def _distort_jacobian(xy: Array, dist: Array) -> Array:
-    """d(xd, yd)/d(x, y), shape (N, 2, 2)."""
+def distort_jacobian(xy: Array, dist: Array) -> Array:
+    """The Jacobian d(xd, yd)/d(x, y) of :func:`distort_normalized` at ``(N, 2)`` normalised
+    points ``xy``, shape (N, 2, 2)."""
     k1, k2, p1, p2, k3 = dist
     x, y = xy[..., 0], xy[..., 1]
     r2 = x * x + y * y
@@ -60,7 +63,7 @@ def undistort_normalized(xy_d: ArrayLike, dist: ArrayLike, iterations: int = 20)
         r = distort_normalized(xy, d) - xy_d
         if np.max(np.abs(r), initial=0.0) < 1e-15:
             break
-        J = _distort_jacobian(xy, d)
+        J = distort_jacobian(xy, d)
         det = J[..., 0, 0] * J[..., 1, 1] - J[..., 0, 1] * J[..., 1, 0]
         ok = np.abs(det) > 1e-12
         det = np.where(ok, det, 1.0)
@@ -163,3 +166,17 @@ class CameraModel:
         w, h = self.image_size
         u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
         return np.stack([u, v], axis=-1)
+
+
+def camera_json(model: CameraModel, sensor: Mapping[str, Any] | None = None) -> dict[str, Any]:
+    """A camera block (rig.json's nominal camera or truth.json's true one): image size, K,
+    dist, pixel pitch, bit depth and the sensor's noise model."""
+    sensor = dict(sensor or {})
+    return {
+        "image_size": list(model.image_size),
+        "K": model.K.tolist(),
+        "dist": model.dist.tolist(),
+        "pixel_pitch_um": sensor.get("pixel_pitch_um"),
+        "bit_depth": sensor.get("bit_depth", 16),
+        "noise_model": {"kind": "emva1288", **sensor},
+    }

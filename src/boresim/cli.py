@@ -15,6 +15,8 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
+from boresim.errors import DatasetError, StageFailure, UsageError
+
 # name -> (module in boresim.commands, one-line help)
 COMMANDS: dict[str, tuple[str, str]] = {
     "scene": ("scene", "validate a scene, print it resolved (TOML or JSON)"),
@@ -29,14 +31,6 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "sweep": ("sweep", "run a parameter sweep: Parquet table, plots and a report"),
     "bench": ("bench", "the regression benchmarks against benchmarks/baselines"),
 }
-
-
-class UsageError(Exception):
-    """Bad input from the user: reported in one line, exit code 2."""
-
-
-class StageFailure(Exception):
-    """A stage ran and failed for a stated reason: one line, exit code 1."""
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -99,7 +93,6 @@ def main(argv: Sequence[str] | None = None) -> int:
         level=logging.WARNING - 10 * min(args.verbose, 2),
         format="%(levelname)s %(name)s: %(message)s",
     )
-    from boresim.dataset import DatasetError
     from boresim.scene import SceneError
 
     mod = importlib.import_module(f"boresim.commands.{args._module}")

@@ -25,10 +25,7 @@ blocks with the scene's models (:func:`boresim.rig.rig_problems`).
 from __future__ import annotations
 
 import json
-import os
-import tempfile
 from collections.abc import Iterator, Mapping
-from contextlib import contextmanager
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -36,7 +33,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from boresim.atomic import atomic_write_bytes, atomic_write_json, jsonable
 from boresim.camera import CameraModel
+from boresim.errors import DatasetError
+from boresim.lock import folder_lock as folder_lock  # the lock's import path before it moved
+from boresim.lock import lock_folder, unlock_folder
 
 DATASET_SCHEMA_VERSION = 2
 
@@ -58,46 +59,6 @@ TRUTH_DIR = "truth"
 TRUTH_FILE = "truth/truth.json"
 
 
-class DatasetError(ValueError):
-    """A dataset is missing, incomplete or not of this layout (the message says which)."""
-
-
-def _jsonable(obj: Any) -> Any:
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, Mapping):
-        return {str(k): _jsonable(v) for k, v in obj.items()}
-    if isinstance(obj, list | tuple):
-        return [_jsonable(v) for v in obj]
-    return obj
-
-
-def atomic_write_bytes(path: Path, data: bytes) -> None:
-    """Write ``data`` to ``path`` through a temporary file in the same folder, then rename."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())  # a rename of an unsynced file can survive a crash empty
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def dumps_json(obj: Any) -> str:
-    """The JSON text boresim writes (indent 2, trailing newline; numpy values as lists)."""
-    return json.dumps(_jsonable(obj), indent=2) + "\n"
-
-
-def atomic_write_json(path: Path, obj: Any) -> None:
-    atomic_write_bytes(Path(path), dumps_json(obj).encode())
-
-
 def encode_png16(image: NDArray[Any]) -> bytes:
     """Encode a ``(H, W)`` uint16 image as 16-bit PNG bytes."""
     import cv2
@@ -111,20 +72,6 @@ def encode_png16(image: NDArray[Any]) -> bytes:
     return bytes(buf.tobytes())
 
 
-def camera_json(model: CameraModel, sensor: Mapping[str, Any] | None = None) -> dict[str, Any]:
-    """A camera block (rig.json's nominal camera or truth.json's true one): image size, K,
-    dist, pixel pitch, bit depth and the sensor's noise model."""
-    sensor = dict(sensor or {})
-    return {
-        "image_size": list(model.image_size),
-        "K": model.K.tolist(),
-        "dist": model.dist.tolist(),
-        "pixel_pitch_um": sensor.get("pixel_pitch_um"),
-        "bit_depth": sensor.get("bit_depth", 16),
-        "noise_model": {"kind": "emva1288", **sensor},
-    }
-
-
 def camera_from_json(d: Mapping[str, Any], where: str = "camera") -> CameraModel:
     """A camera model from a camera block; ``where`` names the block in the error."""
     try:
@@ -136,65 +83,6 @@ def camera_from_json(d: Mapping[str, Any], where: str = "camera") -> CameraModel
     if K.shape != (3, 3) or not np.all(np.isfinite(K)) or not np.all(np.isfinite(dist)):
         raise DatasetError(f"{where}: K must be a finite 3x3 matrix and dist finite")
     return CameraModel((int(w), int(h)), K, dist)
-
-
-#: the dataset folders this process holds the lock of: resolved path → (fd, holders)
-_HELD: dict[str, tuple[int, int]] = {}
-
-
-def lock_folder(root: str | Path, wait: bool = False) -> int:
-    """Hold an exclusive lock on the folder ``root`` (``root/.lock``, created with the
-    folder; the holder's pid written in it) until :func:`unlock_folder`. Re-entrant within
-    a process; another process holding it is waited for (``wait``) or refused with a
-    :class:`DatasetError` naming the holder."""
-    import fcntl
-
-    root = Path(root)
-    root.mkdir(parents=True, exist_ok=True)
-    key = str(root.resolve())
-    if key in _HELD:  # this process holds it already (a resumed writer, tests)
-        fd, n = _HELD[key]
-        _HELD[key] = (fd, n + 1)
-        return fd
-    fd = os.open(root / ".lock", os.O_RDWR | os.O_CREAT, 0o644)
-    try:
-        fcntl.flock(fd, fcntl.LOCK_EX if wait else fcntl.LOCK_EX | fcntl.LOCK_NB)
-    except BlockingIOError:
-        holder = os.read(fd, 64).decode(errors="replace").strip() or "?"
-        os.close(fd)
-        raise DatasetError(
-            f"{root} is being written by another run (pid {holder}); wait for it or choose "
-            "another output folder"
-        ) from None
-    os.ftruncate(fd, 0)
-    os.write(fd, str(os.getpid()).encode())
-    _HELD[key] = (fd, 1)
-    return fd
-
-
-def unlock_folder(root: str | Path) -> None:
-    """Release one hold of :func:`lock_folder` on ``root`` (the lock file stays)."""
-    import fcntl
-
-    key = str(Path(root).resolve())
-    if key not in _HELD:
-        return
-    fd, n = _HELD.pop(key)
-    if n > 1:
-        _HELD[key] = (fd, n - 1)
-    else:
-        fcntl.flock(fd, fcntl.LOCK_UN)
-        os.close(fd)
-
-
-@contextmanager
-def folder_lock(root: str | Path, wait: bool = False) -> Iterator[Path]:
-    """:func:`lock_folder` for the duration of a ``with`` block."""
-    lock_folder(root, wait)
-    try:
-        yield Path(root)
-    finally:
-        unlock_folder(root)
 
 
 @dataclass
@@ -235,9 +123,9 @@ class DatasetWriter:
         header = {
             "schema_version": DATASET_SCHEMA_VERSION,
             "conventions": CONVENTIONS,
-            **_jsonable(dict(header)),
+            **jsonable(dict(header)),
         }
-        w = cls(root, header, _jsonable(dict(rig)), _jsonable(dict(truth)))
+        w = cls(root, header, jsonable(dict(rig)), jsonable(dict(truth)))
         w._lock()
         try:
             w._open_or_start()
@@ -327,9 +215,9 @@ class DatasetWriter:
         arrays: dict[str, Any] = {k: np.asarray(v) for k, v in truth.items()}
         np.savez_compressed(buf, **arrays)
         atomic_write_bytes(self.root / truth_rel, buf.getvalue())
-        self.truth_frames[frame_id] = {"arrays": truth_rel, **_jsonable(dict(truth_meta or {}))}
+        self.truth_frames[frame_id] = {"arrays": truth_rel, **jsonable(dict(truth_meta or {}))}
         self._write_truth()
-        self.frames[frame_id] = {"id": frame_id, "file": img_rel, **_jsonable(dict(meta))}
+        self.frames[frame_id] = {"id": frame_id, "file": img_rel, **jsonable(dict(meta))}
         atomic_write_json(self.root / "frames.json", {"frames": list(self.frames.values())})
 
 

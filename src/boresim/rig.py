@@ -125,8 +125,7 @@ def nominal_focal_length_mm(scene: Scene) -> float:
 def nominal_camera(scene: Scene) -> dict[str, Any]:
     """rig.json's camera: the datasheet camera (``fx = fy = f / pitch``, principal point at
     the image centre, zero distortion), its sensor's noise model and the exposure set."""
-    from boresim.camera import CameraModel
-    from boresim.dataset import camera_json
+    from boresim.camera import CameraModel, camera_json
 
     c = scene.camera
     w, h = c.image_size

@@ -19,8 +19,8 @@ import pytest
 from numpy.typing import NDArray
 
 from boresim.calib.observations import board_points
-from boresim.camera import CameraModel
-from boresim.dataset import DatasetWriter, camera_json
+from boresim.camera import CameraModel, camera_json
+from boresim.dataset import DatasetWriter
 from boresim.transforms import apply
 
 Array = NDArray[np.float64]

@@ -209,7 +209,7 @@ def test_a_scene_too_large_for_the_memory_is_refused_before_any_work(
 
 HOLD = """
 import sys, time
-from boresim.dataset import lock_folder
+from boresim.lock import lock_folder
 lock_folder(sys.argv[1])
 print("held", flush=True)
 time.sleep(float(sys.argv[2]))
@@ -241,7 +241,7 @@ def test_a_sweep_into_a_folder_held_by_another_run_is_refused(tmp_path: Path) ->
 def test_the_writes_of_measure_wait_for_the_run_holding_the_folder(tmp_path: Path) -> None:
     """``measure`` takes the folder's lock with ``wait``: a second run's files come after
     the first one's, never mixed with them."""
-    from boresim.dataset import folder_lock
+    from boresim.lock import folder_lock
 
     out = tmp_path / "out"
     holder = _hold(out, 2.0)

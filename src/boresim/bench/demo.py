@@ -71,7 +71,7 @@ def _command(ctx: DemoContext, *argv: str) -> int:
     import contextlib
     import io
 
-    from boresim.cli import main
+    from boresim.errors import main
 
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):

@@ -283,7 +283,7 @@ def run_sweep(
     on_part : called with the part file name after each part is written (tests use it to
         interrupt a sweep).
     """
-    from boresim.dataset import folder_lock
+    from boresim.lock import folder_lock
 
     out = Path(out_dir)
     with folder_lock(out):  # a second run on this folder is refused with this one's pid

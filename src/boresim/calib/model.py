@@ -23,7 +23,8 @@ from numpy.typing import ArrayLike, NDArray
 
 from boresim.calib import tolerances as tol
 from boresim.calib.observations import Observations
-from boresim.camera import CameraModel, _distort_jacobian, distort_normalized
+from boresim.camera import CameraModel, distort_normalized
+from boresim.camera import distort_jacobian as _distort_jacobian
 from boresim.transforms import make_T, rodrigues, rotvec
 
 Array = NDArray[np.float64]

@@ -48,7 +48,7 @@ def save_figure(fig: Any, path: Any, dpi: int = 120) -> None:
     import io
     from pathlib import Path
 
-    from boresim.dataset import atomic_write_bytes
+    from boresim.atomic import atomic_write_bytes
 
     buf = io.BytesIO()
     fig.savefig(buf, format="png", dpi=dpi)
@@ -57,7 +57,7 @@ def save_figure(fig: Any, path: Any, dpi: int = 120) -> None:
 
 def check_camera_fits(camera: Any, camera_file: Any, datasets: Any) -> None:
     """A calibrated camera must be of the datasets' image size (UsageError naming both)."""
-    from boresim.cli import UsageError
+    from boresim.errors import UsageError
 
     for ds in datasets:
         size = tuple(ds.rig_camera.get("image_size") or ())
@@ -83,7 +83,7 @@ def output_file(path: Any, option: str = "-o") -> Any:
     existing folder, and no file where a folder of its path must be."""
     from pathlib import Path
 
-    from boresim.cli import UsageError
+    from boresim.errors import UsageError
 
     p = Path(path)
     if p.is_dir():
@@ -98,7 +98,7 @@ def output_dir(path: Any, option: str = "-o") -> Any:
     a folder of its path must be."""
     from pathlib import Path
 
-    from boresim.cli import UsageError
+    from boresim.errors import UsageError
 
     p = Path(path)
     if p.exists() and not p.is_dir():

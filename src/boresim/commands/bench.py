@@ -32,7 +32,7 @@ def run(args: argparse.Namespace) -> int:
     from rich.table import Table
 
     from boresim.bench import regression as R
-    from boresim.cli import StageFailure
+    from boresim.errors import StageFailure
 
     # wide enough for the metric names when the output is a file or a pipe
     console = Console(file=sys.stdout, width=None if sys.stdout.isatty() else 132)

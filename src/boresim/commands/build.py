@@ -51,8 +51,8 @@ def run(args: argparse.Namespace) -> int:
 
     from rich.table import Table
 
-    from boresim.cli import StageFailure, UsageError
     from boresim.commands import console as commands_console
+    from boresim.errors import StageFailure, UsageError
     from boresim.scene import load_scene
 
     scene = load_scene(args.scene, args.overrides)  # SceneError -> exit 2, before any CAD

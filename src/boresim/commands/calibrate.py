@@ -83,7 +83,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from boresim.cli import UsageError
+    from boresim.errors import UsageError
 
     target = getattr(args, "_calibrate", None)
     if target is None:
@@ -103,7 +103,7 @@ def _run_camera(args: argparse.Namespace) -> int:
     from boresim.calib import CalibrationFlags, calibrate_camera, calibrate_with_holdout
     from boresim.calib.io import InputError, load_observations
     from boresim.calib.result import CalibrationResult, write_opencv_yaml
-    from boresim.cli import StageFailure, UsageError
+    from boresim.errors import StageFailure, UsageError
     from boresim.provenance import result_header
 
     if (args.board is None) != (args.square_mm is None):

@@ -45,9 +45,9 @@ def run(args: argparse.Namespace) -> int:
     from boresim.calib import groove as G
     from boresim.calib import lightplane as LP
     from boresim.calib.result import CameraFileError, read_camera
-    from boresim.cli import StageFailure, UsageError
     from boresim.commands import console
     from boresim.dataset import DatasetError, open_dataset
+    from boresim.errors import StageFailure, UsageError
     from boresim.provenance import result_header
 
     try:

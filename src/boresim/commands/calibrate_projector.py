@@ -133,9 +133,9 @@ def run(args: argparse.Namespace) -> int:
 
     from boresim.calib.io import InputError
     from boresim.calib.projector import TRANSFER_METHODS, calibrate_projector_dataset
-    from boresim.cli import StageFailure, UsageError
     from boresim.commands import write_result
     from boresim.dataset import DatasetError, open_dataset
+    from boresim.errors import StageFailure, UsageError
     from boresim.provenance import result_header
 
     try:

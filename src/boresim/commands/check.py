@@ -57,9 +57,9 @@ def print_report(report: Any, all_frames: bool = False) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    from boresim.atomic import atomic_write_json
     from boresim.check import check_dataset
-    from boresim.cli import UsageError
-    from boresim.dataset import DatasetError, atomic_write_json
+    from boresim.errors import DatasetError, UsageError
 
     try:
         report = check_dataset(args.dataset)

@@ -38,7 +38,7 @@ def _laser(path: str | None) -> tuple[Any, Any]:
     from pathlib import Path
 
     from boresim.calib import groove as G
-    from boresim.cli import UsageError
+    from boresim.errors import UsageError
     from boresim.geom import Plane
 
     if path is None:
@@ -75,8 +75,8 @@ def run(args: argparse.Namespace) -> int:
 
     from boresim.calib import groove as G
     from boresim.calib.result import CameraFileError, read_camera
-    from boresim.cli import UsageError
     from boresim.dataset import DatasetError, open_dataset
+    from boresim.errors import UsageError
     from boresim.provenance import result_header
 
     try:
@@ -114,7 +114,7 @@ def _run_cylinder(
 ) -> int:
     from boresim.calib import groove as G
     from boresim.calib.result import write_json_atomic
-    from boresim.cli import StageFailure
+    from boresim.errors import StageFailure
 
     m = G.measure_cylinder(ds, camera, cal, plane, args.method)
     if not isinstance(m, G.CylinderMeasurement):
@@ -228,7 +228,7 @@ def _run_rifled(
     from boresim.commands import console
 
     out = Path(str(out))
-    from boresim.cli import StageFailure, UsageError
+    from boresim.errors import StageFailure, UsageError
 
     frames = G.stripe_frames_profiles(ds, camera, plane, args.method)
     if not frames:

@@ -43,8 +43,8 @@ def run(args: argparse.Namespace) -> int:
     from boresim.calib import fringe as fr
     from boresim.calib import projector as pj
     from boresim.camera import CameraModel
-    from boresim.cli import StageFailure, UsageError
     from boresim.dataset import DatasetError, open_dataset
+    from boresim.errors import StageFailure, UsageError
 
     try:
         ds = open_dataset(args.dataset, validate=True)  # every file checked before any work

@@ -34,8 +34,8 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from boresim.cli import StageFailure
     from boresim.dataset import DatasetError
+    from boresim.errors import StageFailure
     from boresim.render.pipeline import render_dataset
     from boresim.scene import SceneError, load_scene
 

@@ -21,7 +21,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from boresim.cli import UsageError
+    from boresim.errors import UsageError
     from boresim.evaluate.score import ScoreError, score_result_file
 
     try:
@@ -42,7 +42,7 @@ def score_if_truth(result: Any, *datasets: Any, show: bool = True) -> Any:
 
     if not any(has_truth(d) for d in datasets):
         return None
-    from boresim.cli import UsageError
+    from boresim.errors import UsageError
     from boresim.evaluate.score import ScoreError, score_result_file
 
     try:

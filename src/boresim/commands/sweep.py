@@ -34,7 +34,7 @@ def run(args: argparse.Namespace) -> int:
     from boresim.bench.report import summary_table, write_report
     from boresim.bench.spec import SweepError, load_sweep
     from boresim.bench.sweep import read_results, run_sweep
-    from boresim.cli import StageFailure, UsageError
+    from boresim.errors import StageFailure, UsageError
 
     console = Console(file=sys.stdout)
     try:

@@ -15,7 +15,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from boresim.dataset import DatasetError, atomic_write_json
+from boresim.atomic import atomic_write_json
+from boresim.errors import DatasetError
 from boresim.evaluate.truth import Truth, has_truth, open_truth
 
 

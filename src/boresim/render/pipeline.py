@@ -30,7 +30,8 @@ from typing import Any
 import numpy as np
 
 import boresim
-from boresim.dataset import Dataset, DatasetWriter, camera_json, open_dataset
+from boresim.camera import camera_json
+from boresim.dataset import Dataset, DatasetWriter, open_dataset
 from boresim.provenance import git_sha
 from boresim.render import profile
 from boresim.render.frames import FrameSource, FrameSpec

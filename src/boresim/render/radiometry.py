@@ -35,7 +35,7 @@ from collections import OrderedDict
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from boresim.camera import _distort_jacobian, undistort_normalized
+from boresim.camera import distort_jacobian, undistort_normalized
 from boresim.scene import Camera
 
 PLANCK_J_S = 6.62607015e-34
@@ -86,7 +86,7 @@ def _pixel_solid_angle_cos(camera: Camera, w: int, h: int) -> NDArray[np.float64
     u, v = np.meshgrid(np.arange(w, dtype=np.float64), np.arange(h, dtype=np.float64))
     q = np.stack([u, v], axis=-1).reshape(-1, 2)
     xy = undistort_normalized(model.pixels_to_normalized(q), model.dist)
-    det_dist = np.linalg.det(_distort_jacobian(xy, model.dist))
+    det_dist = np.linalg.det(distort_jacobian(xy, model.dist))
     det_uv = 1.0 / (abs(det_dist) * model.fx * model.fy)
     cos2 = 1.0 / (1.0 + np.sum(xy * xy, axis=-1))
     out = (det_uv * cos2 * cos2).reshape(h, w)
