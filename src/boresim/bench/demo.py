@@ -71,7 +71,7 @@ def _command(ctx: DemoContext, *argv: str) -> int:
     import contextlib
     import io
 
-    from boresim.errors import main
+    from boresim.cli import main
 
     buf = io.StringIO()
     with contextlib.redirect_stdout(buf), contextlib.redirect_stderr(buf):
