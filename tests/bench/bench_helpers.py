@@ -4,7 +4,8 @@ from __future__ import annotations
 
 from typing import Any
 
-from boresim.bench.spec import SweepSpec, spec_from_dict
+from boresim.bench.spec import SweepSpec
+from boresim.bench.sweepfile import spec_from_dict
 
 
 def calib_sweep(**kw: Any) -> SweepSpec:

@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from bench_helpers import calib_sweep
 
-from boresim.bench.spec import Point, SweepError, expand_axis, load_sweep, point_seed_sequence
+from boresim.bench.spec import Point, SweepError, expand_axis, point_seed_sequence
+from boresim.bench.sweepfile import load_sweep
 
 REPO_SWEEPS = Path(__file__).resolve().parents[2] / "sweeps"
 

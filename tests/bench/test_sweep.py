@@ -17,8 +17,9 @@ from bench_helpers import calib_sweep, stripe_sweep
 
 from boresim.bench.executors import DaskExecutor, LocalExecutor, SerialExecutor
 from boresim.bench.report import write_report
-from boresim.bench.spec import SweepError, load_sweep
+from boresim.bench.spec import SweepError
 from boresim.bench.sweep import NONDETERMINISTIC, read_results, run_sweep
+from boresim.bench.sweepfile import load_sweep
 
 REPO = Path(__file__).resolve().parents[2]
 

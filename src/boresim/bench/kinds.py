@@ -29,7 +29,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from boresim.bench.spec import SweepError, SweepSpec, _hash
+from boresim.bench.digest import stable_hash
+from boresim.bench.spec import SweepError, SweepSpec
 
 log = logging.getLogger(__name__)
 Array = NDArray[np.float64]
@@ -186,7 +187,7 @@ def run_calib_points(task: dict[str, Any]) -> list[dict[str, Any]]:
     sigma = float(_param(params, base, "noise.sigma_px", 0.5))
     trials = int(base.get("trials", 20))
     algos: list[str] = task["algorithms"]
-    common = {"variant": "", "scene_hash": _hash({"base": base, "params": params})[:16]}
+    common = {"variant": "", "scene_hash": stable_hash({"base": base, "params": params})[:16]}
     try:
         cam, X, poses, flags = calib_setup(params, base, rng)
     except ValueError as err:
@@ -298,7 +299,7 @@ def run_stripe_synthetic(task: dict[str, Any]) -> list[dict[str, Any]]:
     bound = S.crlb_centre_sampled(w, amp, sigma_n)
     common = {
         "variant": "",
-        "scene_hash": _hash({"base": base, "params": params})[:16],
+        "scene_hash": stable_hash({"base": base, "params": params})[:16],
         "snr": snr,
         "n_lines": H,
     }
@@ -383,7 +384,7 @@ def render_key(spec: SweepSpec, render_scene: Any) -> str:
     from boresim.scene import scene_hash
 
     settings = {k: spec.base.get(k) for k in ("spp", "max_depth", "variant", "station")}
-    return _hash({"scene": scene_hash(render_scene), "settings": settings})[:16]
+    return stable_hash({"scene": scene_hash(render_scene), "settings": settings})[:16]
 
 
 def run_render(task: dict[str, Any]) -> dict[str, Any]:

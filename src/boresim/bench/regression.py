@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from boresim.bench.spec import spec_from_dict
+from boresim.bench.sweepfile import spec_from_dict
 
 log = logging.getLogger(__name__)
 

@@ -1,4 +1,7 @@
-"""Sweep files: what to vary, which algorithms to run, how many seeds (docs/benchmarks.md).
+"""Sweeps: what to vary, which algorithms to run, how many seeds (docs/benchmarks.md).
+
+The types of a sweep (:class:`SweepSpec`, its points and tasks) and its seeds; a sweep file
+is read and validated by :mod:`boresim.bench.sweepfile`.
 
 A sweep file is TOML::
 
@@ -32,12 +35,13 @@ import hashlib
 import itertools
 import json
 import math
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
 import numpy as np
+
+from boresim.bench.digest import stable_hash
 
 KINDS: dict[str, tuple[str, ...]] = {
     "calib_points": ("zhang", "tsai", "opencv"),
@@ -60,7 +64,7 @@ class Point:
     @property
     def key(self) -> str:
         """Hash (hex, 12 chars) of the canonical JSON of the parameters."""
-        return _hash(self.params)[:12]
+        return stable_hash(self.params)[:12]
 
 
 @dataclass(frozen=True)
@@ -115,7 +119,7 @@ class SweepSpec:
         """Hash of everything that determines the rows (not the description or source)."""
         d = self.to_dict()
         d.pop("description")
-        return _hash(d)[:16]
+        return stable_hash(d)[:16]
 
     def swept(self) -> list[str]:
         """Grid keys with more than one value (the x axes of the plots)."""
@@ -127,11 +131,6 @@ class SweepSpec:
         if p.is_absolute() or not self.source:
             return p
         return Path(self.source).resolve().parent / p
-
-
-def _hash(obj: Any) -> str:
-    blob = json.dumps(obj, sort_keys=True, separators=(",", ":"), default=str).encode()
-    return hashlib.sha256(blob).hexdigest()
 
 
 def point_seed_sequence(sweep_seed: int, point: Point, replicate: int) -> np.random.SeedSequence:
@@ -178,74 +177,6 @@ def expand_axis(name: str, value: Any) -> list[Any]:
     if isinstance(value, int | float | str | bool):
         return [value]
     raise SweepError(f"grid.{name}: a list, a scalar or a range table, not {type(value).__name__}")
-
-
-def spec_from_dict(data: dict[str, Any], source: str = "") -> SweepSpec:
-    """Validate a sweep dict (parsed TOML) into a :class:`SweepSpec`."""
-    allowed = {"name", "kind", "description", "seed", "seeds", "algorithms", "base", "grid"}
-    unknown = sorted(set(data) - allowed)
-    if unknown:
-        raise SweepError(f"unknown top-level keys {unknown} (allowed: {sorted(allowed)})")
-    kind = data.get("kind")
-    if kind not in KINDS:
-        raise SweepError(f"kind: one of {', '.join(KINDS)}, not {kind!r}")
-    algos = data.get("algorithms", list(KINDS[kind][:1]))
-    if isinstance(algos, str):
-        algos = [algos]
-    bad = [a for a in algos if a not in KINDS[kind]]
-    if bad or not algos:
-        raise SweepError(f"algorithms: {bad or algos} not among {', '.join(KINDS[kind])}")
-    seeds_raw = data.get("seeds", 1)
-    if isinstance(seeds_raw, int) and not isinstance(seeds_raw, bool):
-        if seeds_raw < 1:
-            raise SweepError("seeds: at least 1")
-        seeds = list(range(seeds_raw))
-    elif isinstance(seeds_raw, list) and all(isinstance(s, int) for s in seeds_raw) and seeds_raw:
-        if len(set(seeds_raw)) != len(seeds_raw):
-            raise SweepError("seeds: duplicate replicate ids")
-        seeds = [int(s) for s in seeds_raw]
-    else:
-        raise SweepError(f"seeds: a count or a list of ints, not {seeds_raw!r}")
-    seed = data.get("seed", 0)
-    if not isinstance(seed, int) or seed < 0:
-        raise SweepError(f"seed: a non-negative int, not {seed!r}")
-    base = data.get("base", {})
-    grid_raw = data.get("grid", {})
-    if not isinstance(base, dict) or not isinstance(grid_raw, dict):
-        raise SweepError("base and grid are tables")
-    grid = {str(k): expand_axis(str(k), v) for k, v in grid_raw.items()}
-    spec = SweepSpec(
-        name=str(data.get("name", Path(source).stem if source else "sweep")),
-        kind=str(kind),
-        seed=int(seed),
-        seeds=seeds,
-        algorithms=[str(a) for a in algos],
-        base=dict(base),
-        grid=grid,
-        description=str(data.get("description", "")),
-        source=source,
-    )
-    from boresim.bench.kinds import validate
-
-    validate(spec)
-    n = len(spec.points())
-    if n * len(seeds) > 100_000:
-        raise SweepError(f"{n} points × {len(seeds)} seeds is more than 100000 tasks")
-    return spec
-
-
-def load_sweep(path: str | Path) -> SweepSpec:
-    """Read and validate a sweep TOML file."""
-    path = Path(path)
-    try:
-        text = path.read_text()
-    except OSError as err:
-        raise SweepError(f"{path}: {err.strerror or err}") from None
-    try:
-        data = tomllib.loads(text)
-    except tomllib.TOMLDecodeError as err:
-        raise SweepError(f"{path}: not valid TOML: {err}") from None
-    return spec_from_dict(data, str(path))
 
 
 def is_number(v: Any) -> bool:

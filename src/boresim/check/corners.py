@@ -28,8 +28,8 @@ from boresim.check.thresholds import (
 )
 
 if TYPE_CHECKING:
-    from boresim.check import FrameCheck
     from boresim.check.files import Loaded
+    from boresim.check.report import FrameCheck
 
 #: Window half-size as a fraction of the corner spacing.
 WINDOW_FRACTION = 0.3

@@ -16,7 +16,7 @@ from boresim.dataset import Dataset
 from boresim.evaluate.truth import Truth
 
 if TYPE_CHECKING:
-    from boresim.check import FrameCheck
+    from boresim.check.report import FrameCheck
 
 #: Documented truth arrays per frame kind: name → shape, with letters for sizes that
 #: must agree (H, W: the camera image) and ``*`` for any size.

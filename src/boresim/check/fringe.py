@@ -28,8 +28,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 if TYPE_CHECKING:
-    from boresim.check import FrameCheck
     from boresim.check.files import Loaded
+    from boresim.check.report import FrameCheck
 
 #: Pixels whose modulation is below this many noise std are not decoded.
 MIN_MODULATION_Z = 10.0

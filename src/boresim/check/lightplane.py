@@ -29,8 +29,8 @@ from numpy.typing import NDArray
 from boresim.check.thresholds import NOISE_BIAS_Z, spread
 
 if TYPE_CHECKING:
-    from boresim.check import FrameCheck
     from boresim.check.files import Loaded
+    from boresim.check.report import FrameCheck
 
 #: Window radius as a fraction of the spacing of the points along a row.
 DOT_WINDOW = 0.35

@@ -35,8 +35,8 @@ from numpy.typing import NDArray
 from boresim.check.thresholds import NOISE_BIAS_Z, NOISE_RMS_Z, STRIPE_MIN_SNR, STRIPE_NOISE_K
 
 if TYPE_CHECKING:
-    from boresim.check import FrameCheck
     from boresim.check.files import Loaded
+    from boresim.check.report import FrameCheck
 
 #: Fraction of the typical stripe peak that counts as light on a truth point.
 LIT_FRACTION = 0.05

@@ -32,8 +32,9 @@ def run(args: argparse.Namespace) -> int:
 
     from boresim.bench.executors import make_executor
     from boresim.bench.report import summary_table, write_report
-    from boresim.bench.spec import SweepError, load_sweep
+    from boresim.bench.spec import SweepError
     from boresim.bench.sweep import read_results, run_sweep
+    from boresim.bench.sweepfile import load_sweep
     from boresim.errors import StageFailure, UsageError
 
     console = Console(file=sys.stdout)
