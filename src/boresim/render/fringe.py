@@ -53,8 +53,8 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boresim.camera import CameraModel, distort_normalized
+from boresim.render.common import RenderError
 from boresim.render.frames import FrameSpec, RenderedFrame
-from boresim.render.stripe import RenderError
 from boresim.scene import Checkerboard, PatternSet, Projector, Scene
 from boresim.transforms import Array, apply, invert
 
@@ -443,7 +443,7 @@ class FringeSource:
 
     def render(self, scene: Scene, spec: FrameSpec, variant: str) -> RenderedFrame:
         from boresim.render.camera import sensor_dict
-        from boresim.render.checkerboard import diffuse, mitsuba_mesh, sampler_for
+        from boresim.render.common import diffuse, mitsuba_mesh, sampler_for
         from boresim.render.radiometry import WHITE_WAVELENGTH_NM, radiance_to_photons
         from boresim.render.variant import set_variant
 

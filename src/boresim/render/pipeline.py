@@ -19,7 +19,6 @@ and writes it while frame n + 1 renders (Mitsuba runs with the GIL released).
 from __future__ import annotations
 
 import hashlib
-import importlib
 import logging
 from collections.abc import Callable, Sequence
 from concurrent.futures import Future, ThreadPoolExecutor
@@ -63,23 +62,47 @@ def frame_seeds(scene_seed: int, frame_id: str) -> tuple[int, np.random.Generato
     return render_seed, np.random.default_rng(noise_ss)
 
 
-def _optional_source(module: str, scene: Scene, geometry: Any) -> list[FrameSource]:
+SourceFactory = Callable[[Scene, Any], list[FrameSource]]
+
+
+def _stripe_sources(scene: Scene, geometry: Any) -> list[FrameSource]:
+    from boresim.render.stripe import StripeSource
+
+    return [StripeSource(geometry=geometry)]
+
+
+def _fringe_sources(scene: Scene, geometry: Any) -> list[FrameSource]:
+    from boresim.render.fringe import FringeSource
+
+    return [FringeSource(geometry=geometry)]
+
+
+def _step_target_sources(scene: Scene, geometry: Any) -> list[FrameSource]:
+    from boresim.render.steptarget import sources
+
+    return list(sources(scene, geometry))
+
+
+#: frame kind → (the render module that images it, the factory of its sources). Each module
+#: is imported only when a scene calls for its frames.
+SOURCES: dict[str, tuple[str, SourceFactory]] = {
+    "stripe": ("stripe", _stripe_sources),
+    "fringe": ("fringe", _fringe_sources),
+    "light_plane": ("steptarget", _step_target_sources),
+}
+
+
+def _optional_source(kind: str, scene: Scene, geometry: Any) -> list[FrameSource]:
+    """The sources of frame ``kind`` (:data:`SOURCES`); none, with a warning, when its
+    render module is not installed."""
+    module, make = SOURCES[kind]
     try:
-        mod = importlib.import_module(f"boresim.render.{module}")
+        return make(scene, geometry)
     except ModuleNotFoundError as err:
         if err.name != f"boresim.render.{module}":
             raise
         log.warning("scene has %s frames but boresim.render.%s is not available", module, module)
         return []
-    make = getattr(mod, "sources", None)
-    if make is not None:
-        return list(make(scene, geometry))
-    cls_name = f"{module.capitalize()}Source"
-    cls = getattr(mod, cls_name, None)
-    if cls is None:
-        log.warning("boresim.render.%s has neither sources() nor %s", module, cls_name)
-        return []
-    return [cls(geometry=geometry)]
 
 
 def default_sources(scene: Scene, geometry: Any = None) -> list[FrameSource]:
@@ -89,8 +112,8 @@ def default_sources(scene: Scene, geometry: Any = None) -> list[FrameSource]:
     - ``part`` + ``probe`` + ``laser`` → stripe frames (``boresim.render.stripe``, if present);
     - ``projector`` → fringe frames (``boresim.render.fringe``, if present).
 
-    An optional module provides ``sources(scene, geometry) -> list[FrameSource]`` or a class
-    ``StripeSource`` / ``FringeSource`` taking ``geometry=``.
+    The stripe, fringe and step-target sources come from :data:`SOURCES` (frame kind →
+    render module and factory).
     """
     from boresim.render.checkerboard import CheckerboardSource
 
@@ -102,7 +125,7 @@ def default_sources(scene: Scene, geometry: Any = None) -> list[FrameSource]:
     if scene.projector is not None:
         out += _optional_source("fringe", scene, geometry)
     if isinstance(scene.target, StepTarget) and scene.trajectory.target_poses:
-        out += _optional_source("steptarget", scene, geometry)
+        out += _optional_source("light_plane", scene, geometry)
     return out
 
 

@@ -228,7 +228,7 @@ class StepTargetSource:
 
     def render(self, scene: Scene, spec: FrameSpec, variant: str) -> RenderedFrame:
         from boresim.render.camera import sensor_dict
-        from boresim.render.checkerboard import diffuse, mitsuba_mesh, sampler_for
+        from boresim.render.common import diffuse, mitsuba_mesh, sampler_for
         from boresim.render.radiometry import radiance_to_photons
         from boresim.render.stripe import camera_coverage, laser_texture
         from boresim.render.variant import set_variant

@@ -56,6 +56,7 @@ from boresim.geom import Plane, clip_halfspace
 from boresim.render import probe as P
 from boresim.render import profile
 from boresim.render.camera import render_pixels
+from boresim.render.common import RenderError
 from boresim.render.frames import FrameSpec, RenderedFrame
 from boresim.scene import CalibrationCylinder, Laser, Probe, RifledBore, Scene
 from boresim.transforms import Array, apply, apply_dir
@@ -82,10 +83,6 @@ BAND_SPP = 64
 BAND_SAMPLER = "ldsampler"
 BAND_THRESHOLD = 1e-3
 BAND_HALF_WIDTH_PX = 3
-
-
-class RenderError(ValueError):
-    """A scene or frame that cannot be imaged (camera in the wall, sheet missing the wall)."""
 
 
 # --------------------------------------------------------------------------- surface
@@ -828,7 +825,7 @@ class StripeSource:
     ) -> dict[str, Any]:
         """The unfolded Mitsuba scene of one frame (world = bore frame, mm)."""
         from boresim.render.camera import sensor_dict
-        from boresim.render.checkerboard import diffuse, mitsuba_mesh, sampler_for
+        from boresim.render.common import diffuse, mitsuba_mesh, sampler_for
 
         assert scene.probe is not None
         Tb = optics.T_bore_probe
