@@ -9,7 +9,14 @@ tolerance / status and exits 1 when a metric regressed (or has no baseline yet, 
 from __future__ import annotations
 
 import argparse
+import json
+import math
 import sys
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from boresim.workflows.bench import BenchReport
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -23,71 +30,71 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("-o", "--output", help="write the comparison as JSON here")
 
 
-def run(args: argparse.Namespace) -> int:
-    import json
-    import math
-    from pathlib import Path
-
+def _console() -> Any:
+    """A rich console on stdout, wide enough for the metric names when the output is a
+    file or a pipe."""
     from rich.console import Console
+
+    return Console(file=sys.stdout, width=None if sys.stdout.isatty() else 132)
+
+
+def _f(v: float | None) -> str:
+    return "—" if v is None or not math.isfinite(v) else f"{v:.4g}"
+
+
+def print_bench(console: Any, report: BenchReport) -> None:
+    """The comparison table (metric, baseline, now, tolerance, status) and, for the full
+    suite, the speed ratios of this run."""
     from rich.table import Table
 
-    from boresim.bench import regression as R
-    from boresim.errors import StageFailure
-
-    # wide enough for the metric names when the output is a file or a pipe
-    console = Console(file=sys.stdout, width=None if sys.stdout.isatty() else 132)
-    path = Path(args.baselines) if args.baselines else R.DEFAULT_BASELINES / "baselines.json"
-
-    def on_case(name: str, secs: float) -> None:
-        console.print(f"[dim]{name}: {secs:.1f} s[/dim]")
-
-    values, defs, skipped = R.run_suite(args.suite, on_case=on_case)
-    skipped_metrics = {m.name for c in R.cases() if c.name in skipped for m in c.metrics}
-    if args.update_baselines:
-        R.update_baselines(path, values, defs, args.suite)
-        console.print(f"baselines updated: {path} ({len(values)} metrics)")
-    comps = R.compare(values, defs, R.load_baselines(path), skipped_metrics)
-    table = Table(title=f"boresim bench --suite {args.suite}", title_justify="left")
+    if report.n_updated is not None:
+        console.print(f"baselines updated: {report.baselines} ({report.n_updated} metrics)")
+    table = Table(title=f"boresim bench --suite {report.suite}", title_justify="left")
     for h in ("metric", "baseline", "now", "tolerance", "status"):
         table.add_column(
             h, justify="left" if h in ("metric", "status") else "right", no_wrap=h == "metric"
         )
     style = {"ok": "green", "REGRESSION": "bold red", "improved": "cyan", "new": "yellow"}
-
-    def f(v: float | None) -> str:
-        return "—" if v is None or not math.isfinite(v) else f"{v:.4g}"
-
-    for c in comps:
+    for c in report.comparisons:
         s = style.get(c.status, "dim")
-        table.add_row(c.name, f(c.baseline), f(c.now), f(c.tolerance), f"[{s}]{c.status}[/{s}]")
+        table.add_row(c.name, _f(c.baseline), _f(c.now), _f(c.tolerance), f"[{s}]{c.status}[/{s}]")
     console.print(table)
-    perf = []
-    if args.suite == "full":
-        perf = R.perf_figures()
+    if report.suite == "full":
         pt = Table(title="speed ratios (this run)", title_justify="left")
         for h in ("figure", "ratio", "detail"):
             pt.add_column(h)
-        for p in perf:
+        for p in report.perf:
             pt.add_row(p.name, f"{p.value:.3g}", p.detail)
         console.print(pt)
+
+
+def write_bench_json(path: str, report: BenchReport) -> None:
+    """The comparison as JSON: the suite, every metric and the speed ratios."""
+    payload = {
+        "suite": report.suite,
+        "metrics": [c.__dict__ for c in report.comparisons],
+        "perf": [p.__dict__ for p in report.perf],
+    }
+    Path(path).write_text(json.dumps(payload, indent=2))
+
+
+def run(args: argparse.Namespace) -> int:
+    from boresim.errors import StageFailure
+    from boresim.workflows.bench import BenchOptions, run_bench
+
+    console = _console()
+    options = BenchOptions(args.suite, args.baselines, args.update_baselines)
+    report = run_bench(options, on_case=lambda n, s: console.print(f"[dim]{n}: {s:.1f} s[/dim]"))
+    print_bench(console, report)
     if args.output:
-        Path(args.output).write_text(
-            json.dumps(
-                {
-                    "suite": args.suite,
-                    "metrics": [c.__dict__ for c in comps],
-                    "perf": [p.__dict__ for p in perf],
-                },
-                indent=2,
-            )
-        )
-    bad = [c.name for c in comps if c.status == "REGRESSION"]
-    new = [c.name for c in comps if c.status == "new"]
-    if bad:
+        write_bench_json(args.output, report)
+    if bad := report.regressed:
         raise StageFailure(f"{len(bad)} metric(s) regressed: {', '.join(bad)}")
-    if new:
+    if new := report.new:
         raise StageFailure(
             f"{len(new)} metric(s) have no baseline (run with --update-baselines): {new[0]} ..."
         )
-    console.print(f"all {len(comps) - len(skipped_metrics)} metrics within tolerance")
+    console.print(
+        f"all {len(report.comparisons) - len(report.skipped_metrics)} metrics within tolerance"
+    )
     return 0

@@ -9,9 +9,12 @@ from __future__ import annotations
 
 import argparse
 import math
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from boresim.commands import add_scene_arguments
+
+if TYPE_CHECKING:
+    from boresim.workflows.build import BuildReport
 
 MAX_ROWS = 40
 
@@ -46,29 +49,15 @@ def feature_rows(features: dict[str, Any]) -> list[tuple[str, ...]]:
     return rows
 
 
-def run(args: argparse.Namespace) -> int:
-    from pathlib import Path
-
+def print_build(report: BuildReport) -> None:
+    """The part's feature table (at most :data:`MAX_ROWS` rows), its volume, the cache
+    key and the files written."""
     from rich.table import Table
 
     from boresim.commands import console as commands_console
-    from boresim.errors import StageFailure, UsageError
-    from boresim.scene import load_scene
-
-    scene = load_scene(args.scene, args.overrides)  # SceneError -> exit 2, before any CAD
-    if scene.part is None and scene.probe is None and scene.target is None:
-        raise UsageError("the scene has no part, probe or target to build")
-
-    from boresim import geometry
-
-    out = Path(args.out)
-    try:
-        geo = geometry.build(scene, use_cache=not args.no_cache)
-        files = geometry.write_atomic(geo, out)
-    except (RuntimeError, OSError) as err:  # CAD kernel failure, or the disk: exit 1
-        raise StageFailure(str(err)) from err
 
     console = commands_console()
+    geo = report.geometry
     feats = geo.features
     part = feats.get("part")
     if part is not None:
@@ -83,7 +72,14 @@ def run(args: argparse.Namespace) -> int:
         console.print(table)
         console.print(f"part volume {part['volume_mm3']:.3f} mm³ (analytic)")
     state = "cached" if geo.cached else "built"
-    console.print(f"{state} geometry {geo.key} → {out}")
-    for f in files:
+    console.print(f"{state} geometry {geo.key} → {report.out}")
+    for f in report.files:
         console.print(f"  {f.name}")
+
+
+def run(args: argparse.Namespace) -> int:
+    from boresim.workflows.build import BuildOptions, build
+
+    options = BuildOptions(args.scene, args.out, tuple(args.overrides), not args.no_cache)
+    print_build(build(options))
     return 0

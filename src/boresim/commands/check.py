@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import argparse
 import sys
-from pathlib import Path
 from typing import Any
 
 
@@ -57,17 +56,10 @@ def print_report(report: Any, all_frames: bool = False) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from boresim.atomic import atomic_write_json
-    from boresim.check import check_dataset
-    from boresim.errors import DatasetError, UsageError
+    from boresim.workflows.check import CheckOptions, check
 
-    try:
-        report = check_dataset(args.dataset)
-    except DatasetError as err:
-        raise UsageError(str(err)) from err
+    report = check(CheckOptions(args.dataset, args.json))
     print_report(report, args.all_frames)
-    if args.json:
-        atomic_write_json(Path(args.json), report.to_json())
     if not report.ok:
         for line in report.failures:
             print(f"boresim check: {line}", file=sys.stderr)

@@ -8,9 +8,16 @@ the rig records (images, frames.json, the nominal rig.json) and, apart, ``truth/
 from __future__ import annotations
 
 import argparse
+import contextlib
+import functools
 import sys
+from collections.abc import Iterator
+from typing import TYPE_CHECKING, Any
 
 from boresim.commands import add_scene_arguments
+
+if TYPE_CHECKING:
+    from boresim.render.pipeline import ProgressCallback, RenderReport
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -33,61 +40,53 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def run(args: argparse.Namespace) -> int:
-    from boresim.dataset import DatasetError
-    from boresim.errors import StageFailure
-    from boresim.render.pipeline import render_dataset
-    from boresim.scene import SceneError, load_scene
+def _progress() -> Any:
+    """A progress bar on a terminal (yielding its callback), nothing (None) off one."""
+    if not sys.stderr.isatty():
+        return contextlib.nullcontext()
+    return _bar()
 
-    scene = load_scene(args.scene, args.overrides)
-    from boresim.resources import check_render
 
-    check_render(scene)  # before the CAD build, not only before the render
-    if args.ideal:
-        from boresim.scene import Tolerances
+@contextlib.contextmanager
+def _bar() -> Iterator[ProgressCallback]:
+    from rich.progress import Progress
 
-        scene = scene.model_copy(update={"tolerances": Tolerances.ideal()})
-    geometry = None
-    needs_geometry = scene.part is not None or scene.projector is not None
-    if needs_geometry and not args.no_geometry:
-        try:
-            from boresim.geometry import build
-        except ImportError:  # geometry (cadquery) not installed: sources use their own meshes
-            pass
-        else:
-            geometry = build(scene)
-    try:
-        if sys.stderr.isatty():
-            from rich.progress import Progress
+    with Progress(transient=False) as bar:
+        task = bar.add_task("rendering", total=None)
 
-            with Progress(transient=False) as bar:
-                task = bar.add_task("rendering", total=None)
+        def progress(done: int, total: int, frame_id: str, status: str) -> None:
+            bar.update(task, completed=done, total=total, description=f"{status} {frame_id}")
 
-                def progress(done: int, total: int, frame_id: str, status: str) -> None:
-                    bar.update(
-                        task, completed=done, total=total, description=f"{status} {frame_id}"
-                    )
+        yield progress
 
-                report = render_dataset(scene, args.out, geometry=geometry, progress=progress)
-        else:
-            report = render_dataset(scene, args.out, geometry=geometry)
-    except (SceneError, DatasetError):
-        raise  # bad input (or a folder another run holds): exit code 2
-    except (ValueError, RuntimeError) as err:
-        raise StageFailure(str(err)) from err
+
+def _print_rendered(out: str, report: RenderReport) -> None:
     print(
-        f"{args.out}: {len(report.rendered)} frames rendered, {len(report.skipped)} already "
+        f"{out}: {len(report.rendered)} frames rendered, {len(report.skipped)} already "
         f"complete (variant {report.variant})"
     )
-    if args.no_check:
-        return 0
-    from boresim.check import check_dataset
 
-    checked = check_dataset(args.out)
-    print(checked.summary())
-    if not checked.ok:
+
+def run(args: argparse.Namespace) -> int:
+    from boresim.errors import StageFailure
+    from boresim.workflows.render import RenderOptions, render
+
+    options = RenderOptions(
+        args.scene,
+        args.out,
+        tuple(args.overrides),
+        build_geometry=not args.no_geometry,
+        ideal=args.ideal,
+        check=not args.no_check,
+    )
+    with _progress() as progress:
+        done = render(options, progress, functools.partial(_print_rendered, args.out))
+    if done.check is None:
+        return 0
+    print(done.check.summary())
+    if not done.check.ok:
         raise StageFailure(
-            f"the truth of {len(checked.failures)} frame figure(s) disagrees with the images; "
-            f"`boresim check {args.out}` lists them"
+            f"the truth of {len(done.check.failures)} frame figure(s) disagrees with the "
+            f"images; `boresim check {args.out}` lists them"
         )
     return 0

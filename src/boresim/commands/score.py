@@ -21,13 +21,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from boresim.errors import UsageError
-    from boresim.evaluate.score import ScoreError, score_result_file
+    from boresim.workflows.score import ScoreOptions, score
 
-    try:
-        scored = score_result_file(args.result, *args.datasets)
-    except ScoreError as err:
-        raise UsageError(str(err)) from None
+    scored = score(ScoreOptions(args.result, args.datasets))
     print_score(scored.section)
     from boresim.commands import console
 

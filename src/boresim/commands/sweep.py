@@ -10,7 +10,10 @@ from __future__ import annotations
 
 import argparse
 import sys
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from boresim.workflows.sweep import SweepReport
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -26,57 +29,33 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--no-plots", action="store_true", help="skip the plots (report only)")
 
 
-def run(args: argparse.Namespace) -> int:
-    from rich.console import Console
+def _progress(console: Any) -> tuple[Any, Any]:
+    """On a terminal: a progress callback and the bar it updates (one bar per kind of
+    task); off one: (None, None)."""
+    if not console.is_terminal:
+        return None, None
+    from rich.progress import Progress
+
+    prog = Progress(console=console, transient=True)
+    bars: dict[str, Any] = {}
+
+    def progress_cb(done: int, total: int, what: str) -> None:
+        if what not in bars:
+            bars[what] = prog.add_task(f"{what}s", total=total)
+        prog.update(bars[what], completed=done)
+
+    return progress_cb, prog
+
+
+def print_sweep(console: Any, report: SweepReport) -> None:
+    """The summary table (mean over seeds) and one line: tasks run and skipped, renders,
+    the executor, the table and the report."""
     from rich.table import Table
 
-    from boresim.bench.executors import make_executor
-    from boresim.bench.report import summary_table, write_report
-    from boresim.bench.spec import SweepError
-    from boresim.bench.sweep import read_results, run_sweep
-    from boresim.bench.sweepfile import load_sweep
-    from boresim.errors import StageFailure, UsageError
+    from boresim.bench.report import summary_table
 
-    console = Console(file=sys.stdout)
-    try:
-        spec = load_sweep(args.sweep)
-    except SweepError as err:
-        raise UsageError(str(err)) from None
-    if args.workers is not None and args.workers < 0:
-        raise UsageError("--workers must be >= 0")
-    try:
-        ex = make_executor(
-            args.workers, scheduler=args.scheduler, dask_local=args.dask_local, threads=args.threads
-        )
-    except (RuntimeError, OSError) as err:
-        raise StageFailure(f"cannot start the executor: {err}") from None
-    progress_cb = None
-    prog = None
-    if console.is_terminal:
-        from rich.progress import Progress
-
-        prog = Progress(console=console, transient=True)
-        bars: dict[str, Any] = {}
-
-        def progress_cb(done: int, total: int, what: str) -> None:
-            if what not in bars:
-                bars[what] = prog.add_task(f"{what}s", total=total)
-            prog.update(bars[what], completed=done)
-
-    try:
-        with ex:
-            if prog is not None:
-                prog.start()
-            try:
-                result = run_sweep(spec, args.out, ex, progress=progress_cb)
-            finally:
-                if prog is not None:
-                    prog.stop()
-    except SweepError as err:
-        raise UsageError(str(err)) from None
-    rows = read_results(args.out)
-    report = write_report(spec, rows, args.out, plots=not args.no_plots)
-    header, body = summary_table(spec, rows)
+    spec, result = report.spec, report.run
+    header, body = summary_table(spec, report.rows)
     table = Table(title=f"{spec.name}: mean over {len(spec.seeds)} seed(s)", title_justify="left")
     for h in header:
         if h:
@@ -91,7 +70,26 @@ def run(args: argparse.Namespace) -> int:
             if spec.kind == "stripe_render"
             else ""
         )
-        + f" on {result.executor}\n→ {result.table} ({result.n_rows} rows), {report}",
+        + f" on {result.executor}\n→ {result.table} ({result.n_rows} rows), {report.report}",
         soft_wrap=True,
     )
+
+
+def run(args: argparse.Namespace) -> int:
+    from rich.console import Console
+
+    from boresim.workflows.sweep import SweepOptions, run_sweep_file
+
+    console = Console(file=sys.stdout)
+    options = SweepOptions(
+        args.sweep,
+        args.out,
+        workers=args.workers,
+        scheduler=args.scheduler,
+        dask_local=args.dask_local,
+        threads=args.threads,
+        plots=not args.no_plots,
+    )
+    progress, bar = _progress(console)
+    print_sweep(console, run_sweep_file(options, progress, bar))
     return 0
