@@ -79,8 +79,7 @@ def run(args: argparse.Namespace) -> int:
         ideal=args.ideal,
         check=not args.no_check,
     )
-    with _progress() as progress:
-        done = render(options, progress, functools.partial(_print_rendered, args.out))
+    done = render(options, _progress, functools.partial(_print_rendered, args.out))
     if done.check is None:
         return 0
     print(done.check.summary())

@@ -7,7 +7,9 @@ the nominal rig with the scene seed; ``ideal`` zeroes them. The finished dataset
 
 from __future__ import annotations
 
+import contextlib
 from collections.abc import Callable, Sequence
+from contextlib import AbstractContextManager
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -56,16 +58,22 @@ def _geometry(scene: Scene, build_geometry: bool) -> Any:
     return build(scene)
 
 
+#: a progress display held open while the frames render, giving the callback that follows
+#: them (None: no display)
+ProgressBar = Callable[[], AbstractContextManager["ProgressCallback | None"]]
+
+
 def render(
     options: RenderOptions,
-    progress: ProgressCallback | None = None,
+    progress_bar: ProgressBar | None = None,
     on_rendered: Callable[[RenderReport], None] | None = None,
 ) -> RenderRun:
     """Render the dataset of ``options`` (resuming a partial one), then check it.
 
-    ``progress`` follows the frames; ``on_rendered`` is told when the frames are done,
-    before the check starts. A scene or dataset problem raises :class:`SceneError` /
-    :class:`DatasetError` (bad input); a render that fails raises :class:`StageFailure`.
+    ``progress_bar`` is opened while the frames render; ``on_rendered`` is told when they
+    are done, before the check starts. A scene or dataset problem raises
+    :class:`SceneError` / :class:`DatasetError` (bad input); a render that fails raises
+    :class:`StageFailure`.
     """
     from boresim.errors import DatasetError, StageFailure
     from boresim.render.pipeline import render_dataset
@@ -78,7 +86,8 @@ def render(
         scene = scene.model_copy(update={"tolerances": Tolerances.ideal()})
     geometry = _geometry(scene, options.build_geometry)
     try:
-        report = render_dataset(scene, options.out, geometry=geometry, progress=progress)
+        with (progress_bar or contextlib.nullcontext)() as progress:
+            report = render_dataset(scene, options.out, geometry=geometry, progress=progress)
     except (SceneError, DatasetError):
         raise  # bad input (or a folder another run holds): exit code 2
     except (ValueError, RuntimeError) as err:
