@@ -44,10 +44,10 @@ def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
     from boresim.calib.result import CameraFileError, read_camera
-    from boresim.cli import StageFailure, UsageError
     from boresim.commands import check_camera_fits, console, write_result
     from boresim.commands.score import score_if_truth
     from boresim.dataset import DatasetError, open_dataset
+    from boresim.errors import StageFailure, UsageError
     from boresim.workflows.laser import LaserInputError, LaserOptions, calibrate_laser
 
     try:

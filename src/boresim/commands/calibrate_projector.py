@@ -153,9 +153,9 @@ def _score(rep: Any, result: Any, dataset: str) -> tuple[Any, Any]:
 
 def run(args: argparse.Namespace) -> int:
     from boresim.calib.io import InputError
-    from boresim.cli import StageFailure, UsageError
     from boresim.commands import write_result
     from boresim.dataset import DatasetError
+    from boresim.errors import StageFailure, UsageError
     from boresim.workflows.projector import CalibrateProjectorOptions, run_calibrate_projector
 
     options = CalibrateProjectorOptions(

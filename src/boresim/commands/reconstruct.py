@@ -44,7 +44,7 @@ def _devices(path: str) -> Any:
     import numpy as np
 
     from boresim.camera import CameraModel
-    from boresim.cli import UsageError
+    from boresim.errors import UsageError
     from boresim.workflows.projector import ProjectorDevices
 
     try:
@@ -81,7 +81,7 @@ def _print_score(rep: Any, dataset: str, output: str) -> None:
 
     if not has_truth(dataset):
         return
-    from boresim.cli import UsageError
+    from boresim.errors import UsageError
     from boresim.dataset import DatasetError
     from boresim.evaluate.projector import score_cloud
     from boresim.evaluate.truth import open_truth
@@ -97,7 +97,7 @@ def _print_score(rep: Any, dataset: str, output: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from boresim.cli import StageFailure, UsageError
+    from boresim.errors import StageFailure, UsageError
     from boresim.commands import check_camera_fits
     from boresim.dataset import DatasetError, open_dataset
     from boresim.workflows import projector as wf
