@@ -10,6 +10,8 @@ import time
 import numpy as np
 
 from boresim.calib import stripe as S
+from boresim.evaluate.stripe import centre_errors
+from boresim.synth.stripe import synthetic_stripe_image
 
 
 def main() -> None:
@@ -19,7 +21,7 @@ def main() -> None:
     def fn(v: np.ndarray) -> np.ndarray:
         return 700.3 + 0.0137 * v + 30 * np.sin(v / 300)
 
-    img0, _truth = S.synthetic_stripe_image((H, W), fn, width_px=w, amplitude=100.0, background=10)
+    img0, _truth = synthetic_stripe_image((H, W), fn, width_px=w, amplitude=100.0, background=10)
     img = (img0 + rng.standard_normal(img0.shape)).astype(np.float32)
     times = {}
     for m in ("steger", "steger_full", "centroid", "gauss3", "gauss_fit"):
@@ -35,14 +37,14 @@ def main() -> None:
     print("\nA/σ  method      bias px    std px  std/CRLB  mean50/(CRLB/√50)")
     for snr in (100.0, 30.0, 10.0):
         crlb = S.crlb_centre_sampled(w, snr, 1.0)
-        base, tr = S.synthetic_stripe_image(
+        base, tr = synthetic_stripe_image(
             (H, 300), lambda v: 150.3 + 0.0137 * v, width_px=w, amplitude=snr
         )
         for m in ("steger", "gauss_fit", "centroid", "gauss3"):
             per, means = [], []
             for _ in range(4):
                 r = S.extract_stripe(base + rng.standard_normal(base.shape), m, noise_dn=1.0)
-                e = S.centre_errors(r, tr)[20:-20, 0]
+                e = centre_errors(r, tr)[20:-20, 0]
                 e = e[np.isfinite(e)]
                 per.append(e)
                 n = e.size // 50

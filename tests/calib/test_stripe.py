@@ -18,6 +18,8 @@ import pytest
 
 from boresim.calib import laser_tolerances as tol
 from boresim.calib import stripe as S
+from boresim.evaluate.stripe import centre_errors
+from boresim.synth.stripe import synthetic_stripe_image
 
 W_PX = 2.0
 SLANT = 0.0137  # px per row: the sub-pixel phase sweeps through a pixel over 73 rows
@@ -31,7 +33,7 @@ def _noisy_errors(
     method: str, a_over_sigma: float, n_frames: int, rng: np.random.Generator, shape=(400, 160)
 ) -> np.ndarray:
     """(n_frames, H) errors along the rows of a slanted stripe, border rows NaN."""
-    img0, truth = S.synthetic_stripe_image(
+    img0, truth = synthetic_stripe_image(
         shape, _straight, width_px=W_PX, amplitude=a_over_sigma, background=20.0
     )
     out = []
@@ -39,7 +41,7 @@ def _noisy_errors(
         img = img0 + rng.standard_normal(img0.shape)
         r = S.extract_stripe(img, method, noise_dn=1.0)
         assert r, r
-        e = S.centre_errors(r, truth)[:, 0]
+        e = centre_errors(r, truth)[:, 0]
         out.append(np.where(r.good[:, 0], e, np.nan))
     return np.array(out)
 
@@ -82,12 +84,12 @@ def test_crlb_scales_as_sqrt_width_over_snr() -> None:
     [("steger", 1e-3), ("gauss_fit", 1e-5), ("gauss3", 1e-4), ("centroid", 5e-3)],
 )
 def test_noise_free_slanted_stripe(method: str, max_err: float) -> None:
-    img, truth = S.synthetic_stripe_image(
+    img, truth = synthetic_stripe_image(
         (300, 160), _straight, width_px=W_PX, amplitude=100.0, background=20.0
     )
     r = S.extract_stripe(img, method)
     assert r
-    e = S.centre_errors(r, truth)[:, 0]
+    e = centre_errors(r, truth)[:, 0]
     good = r.good[:, 0]
     assert good.sum() > 250
     assert np.max(np.abs(e[good])) < max_err
@@ -97,11 +99,11 @@ def test_taylor_step_bias_and_hermite_fix() -> None:
     # Steger's second-order Taylor step misplaces the zero of n·∇I by about −x³/s² at offset
     # x from the pixel (s² = w² + 1/12 + σ_f²): up to 0.015 px at x = 0.5; the cubic
     # Hermite zero crossing removes it.
-    img, truth = S.synthetic_stripe_image(
+    img, truth = synthetic_stripe_image(
         (300, 160), _straight, width_px=W_PX, amplitude=100.0, background=0.0
     )
-    e_t = S.centre_errors(S.extract_stripe(img, "steger", refine="taylor"), truth)[20:-20, 0]
-    e_h = S.centre_errors(S.extract_stripe(img, "steger"), truth)[20:-20, 0]
+    e_t = centre_errors(S.extract_stripe(img, "steger", refine="taylor"), truth)[20:-20, 0]
+    e_h = centre_errors(S.extract_stripe(img, "steger"), truth)[20:-20, 0]
     s2 = W_PX**2 + 1.0 / 12.0 + W_PX**2
     assert 0.5 * 0.125 / s2 < np.max(np.abs(e_t)) < 1.5 * 0.125 / s2
     assert np.max(np.abs(e_h)) < 1e-3
@@ -111,10 +113,10 @@ def test_curved_stripe_normal_and_width() -> None:
     def fn(v: np.ndarray) -> np.ndarray:
         return 100.0 + 40.0 * np.sin(v / 400.0)  # radius of curvature ≥ 4000 px
 
-    img, truth = S.synthetic_stripe_image((300, 200), fn, width_px=W_PX, amplitude=100.0)
+    img, truth = synthetic_stripe_image((300, 200), fn, width_px=W_PX, amplitude=100.0)
     r = S.extract_stripe(img, "steger")
     good = r.good[:, 0]
-    e = S.centre_errors(r, truth)[:, 0]
+    e = centre_errors(r, truth)[:, 0]
     assert np.max(np.abs(e[good])) < 2e-3
     v = r.line_px[good]
     slope = 0.1 * np.cos(v / 400.0)
@@ -126,7 +128,7 @@ def test_curved_stripe_normal_and_width() -> None:
 
 def test_band_equals_full_frame() -> None:
     rng = np.random.default_rng(3)
-    img, _ = S.synthetic_stripe_image(
+    img, _ = synthetic_stripe_image(
         (200, 160), _straight, width_px=W_PX, amplitude=30.0, noise_sigma=1.0, rng=rng
     )
     a = S.extract_stripe(img, "steger", noise_dn=1.0)
@@ -192,7 +194,7 @@ def test_low_snr(a_over_sigma: float) -> None:
 
 def test_gaps_and_shadows_give_nan_with_reason() -> None:
     rng = np.random.default_rng(5)
-    img, truth = S.synthetic_stripe_image(
+    img, truth = synthetic_stripe_image(
         (300, 160),
         _straight,
         width_px=W_PX,
@@ -212,7 +214,7 @@ def test_gaps_and_shadows_give_nan_with_reason() -> None:
         for a, b in [(100, 139), (200, 204)]:
             away[max(a - 8, 0) : b + 9] = False
         away[:10] = away[-10:] = False
-        e = S.centre_errors(r, truth)[away, 0]
+        e = centre_errors(r, truth)[away, 0]
         assert np.all(np.isfinite(e)) and np.max(np.abs(e)) < 0.4, method
     assert r.flag_counts()["no stripe"] == 45
 
@@ -230,16 +232,16 @@ def test_no_stripe_is_a_falsy_failure() -> None:
 def test_grating_lines_ordered_and_linked_through_a_shadow() -> None:
     rng = np.random.default_rng(7)
     lines = [lambda v, c=c: c + 0.02 * v for c in (40.2, 80.7, 121.1)]
-    img, truth = S.synthetic_stripe_image(
+    img, truth = synthetic_stripe_image(
         (240, 170), lines, width_px=1.5, amplitude=80.0, noise_sigma=1.0, rng=rng
     )
     # A shadow hides the middle line on rows 100..139.
     img_s = img.copy()
-    hidden, _ = S.synthetic_stripe_image((240, 170), lines[1], width_px=1.5, amplitude=80.0)
+    hidden, _ = synthetic_stripe_image((240, 170), lines[1], width_px=1.5, amplitude=80.0)
     img_s[100:140] -= hidden[100:140]
     r = S.extract_stripe(img_s, "steger", n_lines=3)
     assert r and r.n_lines == 3
-    e = S.centre_errors(r, truth)
+    e = centre_errors(r, truth)
     assert np.all(np.isnan(r.position_px[100:140, 1]))
     assert np.all(r.flags[100:140, 1] & S.NO_STRIPE)
     inner = np.r_[10:95, 145:230]
@@ -249,7 +251,7 @@ def test_grating_lines_ordered_and_linked_through_a_shadow() -> None:
 
 def test_columns_scan_is_the_transpose() -> None:
     rng = np.random.default_rng(8)
-    img, truth = S.synthetic_stripe_image(
+    img, truth = synthetic_stripe_image(
         (200, 150), _straight, width_px=W_PX, amplitude=40.0, noise_sigma=1.0, rng=rng
     )
     a = S.extract_stripe(img, "steger")
@@ -261,22 +263,22 @@ def test_columns_scan_is_the_transpose() -> None:
     np.testing.assert_allclose(a.normal, b.normal[..., ::-1], atol=1e-9, equal_nan=True)
     # Truth as a (u, v) polyline, the dataset's stripe_px layout.
     poly = np.stack([truth[:, 0], np.arange(200.0)], axis=1)
-    e = S.centre_errors(a, poly)
-    np.testing.assert_allclose(e, S.centre_errors(a, truth), atol=1e-9, equal_nan=True)
+    e = centre_errors(a, poly)
+    np.testing.assert_allclose(e, centre_errors(a, truth), atol=1e-9, equal_nan=True)
 
 
 def test_border_flag_and_bias() -> None:
-    img, truth = S.synthetic_stripe_image(
+    img, truth = synthetic_stripe_image(
         (200, 120), lambda v: 3.2 + 0.0 * v, width_px=W_PX, amplitude=100.0
     )
     r = S.extract_stripe(img, "steger")
     assert r and np.all(r.flags[:, 0] & S.NEAR_BORDER) and not np.any(r.good)
-    e = np.abs(S.centre_errors(r, truth)[:, 0])
+    e = np.abs(centre_errors(r, truth)[:, 0])
     assert 0.01 < np.max(e) < 0.12  # biased (docs/anchors.md: up to 0.08 px), and flagged
 
 
 def test_saturation_flag() -> None:
-    img, _ = S.synthetic_stripe_image((100, 100), lambda v: 50.3 + 0 * v, width_px=2, amplitude=500)
+    img, _ = synthetic_stripe_image((100, 100), lambda v: 50.3 + 0 * v, width_px=2, amplitude=500)
     img = np.minimum(img, 300.0)
     r = S.extract_stripe(img, "steger", saturation_dn=300.0)
     assert r and np.all(r.flags[10:-10, 0] & S.SATURATED)

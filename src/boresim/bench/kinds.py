@@ -6,7 +6,7 @@
   trials and their Cramér–Rao bound σ²(JᵀJ)⁻¹ at the truth for that method's free
   parameters (:func:`boresim.calib.crlb`).
 - ``stripe_synthetic``: stripe centres on one exact synthetic stripe image
-  (:func:`boresim.calib.stripe.synthetic_stripe_image`, white noise A/snr); statistics over
+  (:func:`boresim.synth.stripe.synthetic_stripe_image`, white noise A/snr); statistics over
   its scan lines against the bound of a sampled Gaussian profile.
 - ``stripe_render``: a stripe frame rendered once per *render key* (the scene with its
   noise-only fields normalised, :func:`render_key`), then for every point the EMVA sensor
@@ -274,6 +274,8 @@ def _stripe_stats(errors: Array, bound: float) -> dict[str, Any]:
 def run_stripe_synthetic(task: dict[str, Any]) -> list[dict[str, Any]]:
     """Rows of a ``stripe_synthetic`` task: one synthetic image, every algorithm on it."""
     from boresim.calib import stripe as S
+    from boresim.evaluate.stripe import centre_errors
+    from boresim.synth.stripe import synthetic_stripe_image
 
     params, base = task["params"], task["base"]
     rng = np.random.default_rng(np.random.SeedSequence(**task["seed_sequence"]))
@@ -286,7 +288,7 @@ def run_stripe_synthetic(task: dict[str, Any]) -> list[dict[str, Any]]:
     W = int(_param(params, base, "image.cols", 48))
     u0 = float(_param(params, base, "stripe.offset_px", 0.5 * W + 0.3))
     sigma_n = amp / snr
-    img, truth = S.synthetic_stripe_image(
+    img, truth = synthetic_stripe_image(
         (H, W),
         lambda v: u0 + slope * v,
         width_px=w,
@@ -310,7 +312,7 @@ def run_stripe_synthetic(task: dict[str, Any]) -> list[dict[str, Any]]:
         if not res:
             rows.append({**_failed_row(a, getattr(res, "reason", "failed"), common)})
             continue
-        e = S.centre_errors(res, truth)[:, 0]  # type: ignore[arg-type]
+        e = centre_errors(res, truth)[:, 0]  # type: ignore[arg-type]
         e = np.where(res.good[:, 0], e, np.nan)  # type: ignore[union-attr]
         stats = _stripe_stats(e, bound)
         rows.append(
@@ -439,6 +441,7 @@ def run_stripe_render(task: dict[str, Any]) -> list[dict[str, Any]]:
     """Rows of a ``stripe_render`` task: sensor noise on the cached photons, then every
     algorithm against the analytic centreline."""
     from boresim.calib import stripe as S
+    from boresim.evaluate.stripe import centre_errors
     from boresim.render.noise import (
         apply_sensor_noise,
         expected_dn,
@@ -483,7 +486,7 @@ def run_stripe_render(task: dict[str, Any]) -> list[dict[str, Any]]:
         if not res:
             rows.append(_failed_row(a, getattr(res, "reason", "failed"), common))
             continue
-        err = S.centre_errors(res, list(truth))  # type: ignore[arg-type]
+        err = centre_errors(res, list(truth))  # type: ignore[arg-type]
         good = res.good  # type: ignore[union-attr]
         e = np.where(good, err, np.nan)
         lines = np.isfinite(e).any(axis=1)

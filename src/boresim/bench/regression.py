@@ -399,6 +399,7 @@ def perf_figures(repeats: int = 3) -> list[PerfFigure]:
     from boresim.calib import calibrate_opencv, calibrate_zhang, synthesize
     from boresim.calib import stripe as S
     from boresim.calib.presets import seed1_setup
+    from boresim.synth.stripe import synthetic_stripe_image
 
     out: list[PerfFigure] = []
     rng = np.random.default_rng(7)
@@ -411,7 +412,7 @@ def perf_figures(repeats: int = 3) -> list[PerfFigure]:
     out.append(
         PerfFigure("own Zhang / OpenCV time", tz / tc, f"{1e3 * tz:.1f} vs {1e3 * tc:.1f} ms")
     )
-    img0, _ = S.synthetic_stripe_image(
+    img0, _ = synthetic_stripe_image(
         (1040, 1392), lambda v: 700.3 + 0.0137 * v, width_px=2.0, amplitude=100.0, background=10
     )
     img = (img0 + rng.standard_normal(img0.shape)).astype(np.float32)
