@@ -2,7 +2,7 @@
 ``rifled_bore_scan`` preset (60 mm of bore, 3 stations × 2 rolls, 348×260 with the
 intrinsics scaled about the pixel centres), rendered from the CAD mesh (which carries the
 defects). Groove depth, diameter / wear, widths and twist are scored against features.json
-with the noise-derived tolerances of :mod:`boresim.calib.bore`; the pit lies under a stripe
+with the noise-derived tolerances of :mod:`boresim.calib.measure.bore`; the pit lies under a stripe
 and must be found, with no false alarms. The rig is ideal (as built = nominal) and the
 camera the true one: the measurement algorithm's own error. The measurement sees the bore
 as drawn (no defects, no wear); the truth's feature table scores it."""
@@ -14,8 +14,8 @@ from pathlib import Path
 
 import numpy as np
 
-from boresim.calib import bore as B
 from boresim.calib import groove as G
+from boresim.calib.measure import bore as B
 from boresim.dataset import open_dataset
 from boresim.evaluate.truth import open_truth
 from boresim.render.pipeline import render_dataset

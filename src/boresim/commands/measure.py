@@ -4,8 +4,10 @@ wear and defects (rifled bore) from stripe frames.
 Calibration cylinder: plateau depths by the relative method (a ``boresim calibrate laser``
 result) and by triangulation through the light plane, side by side, each matched to its
 feature in features.json and scored against its CAD depth with the noise-derived tolerance
-(:func:`boresim.calib.groove.score_plateaus`). Rifled bore: :mod:`boresim.calib.bore`.
-Writes a PLY point cloud of the inner surface (bore frame), ``measure.json`` and PNG plots.
+(:func:`boresim.calib.groove.score_plateaus`). Rifled bore: :mod:`boresim.calib.measure.bore`.
+Writes a PLY point cloud of the inner surface (bore frame), ``measure.json`` and PNG plots;
+the chain is :func:`boresim.workflows.measure.measure_dataset`, this module parses the
+arguments and prints the report.
 """
 
 from __future__ import annotations
@@ -73,68 +75,76 @@ def _laser(path: str | None) -> tuple[Any, Any]:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from boresim.calib import groove as G
+    from boresim.cli import StageFailure, UsageError
+    from boresim.dataset import folder_lock
+    from boresim.workflows.measure import MeasureFailure, MeasureOptions, measure_dataset
+
+    ds, camera = _open(args)
+    cal, plane = _laser(args.laser)
+    if not any(True for _ in ds.of_kind("stripe")):
+        raise UsageError(f"{args.dataset}: the dataset has no stripe frames to measure")
+    opts = MeasureOptions(
+        dataset=ds,
+        dataset_arg=args.dataset,
+        camera=camera,
+        camera_file=args.camera,
+        out=Path(args.out),
+        laser_file=args.laser,
+        calibration=cal,
+        plane=plane,
+        method=args.method,
+    )
+    # one run writes the folder at a time: its PLY, JSON and PNG are one run's
+    with folder_lock(opts.out, wait=True):
+        report = measure_dataset(opts)
+        if isinstance(report, MeasureFailure):
+            raise (UsageError if report.usage else StageFailure)(report.reason)
+        if report.cylinder is not None:
+            _print_cylinder(report.cylinder)
+            _plot_cylinder(report.out, report.cylinder.frames, report.cylinder.scores)
+        else:
+            assert report.rifled is not None
+            _print_rifled(report.rifled, report.caliber_mm)
+            _plot_rifled(report.out, report.rifled, report.caliber_mm, report.n_grooves)
+        _wrote(report, args.dataset)
+    return 0
+
+
+def _open(args: argparse.Namespace) -> tuple[Any, Any]:
+    """The dataset and the camera calibration (UsageError when either cannot be read, or
+    the camera is not of the dataset's image size)."""
     from boresim.calib.result import CameraFileError, read_camera
     from boresim.cli import UsageError
+    from boresim.commands import check_camera_fits
     from boresim.dataset import DatasetError, open_dataset
-    from boresim.provenance import result_header
 
     try:
         ds = open_dataset(args.dataset, validate=True)
         camera = read_camera(args.camera)
     except (DatasetError, CameraFileError) as err:
         raise UsageError(str(err)) from None
-    from boresim.commands import check_camera_fits
-
     check_camera_fits(camera, args.camera, [ds])
-    cal, plane = _laser(args.laser)
-    out = Path(args.out)
-    info = G.part_info(ds)
-    head = {
-        **result_header("measurement"),
-        "input": Path(args.dataset).name,
-        "camera": Path(args.camera).name,
-        "laser": Path(args.laser).name if args.laser else None,
-        "plane": "calibrated" if plane is not None else "nominal (rig.json)",
-        "part": info["kind"],
-    }
-    if not any(True for _ in ds.of_kind("stripe")):
-        raise UsageError(f"{args.dataset}: the dataset has no stripe frames to measure")
-    from boresim.dataset import folder_lock
-
-    # one run writes the folder at a time: its PLY, JSON and PNG are one run's
-    with folder_lock(out, wait=True):
-        if info["kind"] == "rifled_bore":
-            return _run_rifled(args, ds, out, camera, plane, head)
-        return _run_cylinder(args, ds, out, camera, cal, plane, head)
+    return ds, camera
 
 
-def _run_cylinder(
-    args: argparse.Namespace, ds: Any, out: Any, camera: Any, cal: Any, plane: Any, head: Any
-) -> int:
-    from boresim.calib import groove as G
-    from boresim.calib.result import write_json_atomic
-    from boresim.cli import StageFailure
+def _wrote(report: Any, dataset: str) -> None:
+    """Score the result when the dataset has truth, and say what was written."""
+    from boresim.commands import console
+    from boresim.commands.score import score_if_truth
 
-    m = G.measure_cylinder(ds, camera, cal, plane, args.method)
-    if not isinstance(m, G.CylinderMeasurement):
-        raise StageFailure(f"{args.dataset}: {m.reason}")
-    frames, scores, pts, calibrated = m.frames, m.scores, m.points_bore_mm, m.calibration_frames
-    if not scores:
-        raise StageFailure(f"{args.dataset}: no plateau measured in any stripe frame")
-    out.mkdir(parents=True, exist_ok=True)
-    G.write_ply(out / "surface.ply", pts)
-    payload = {
-        **head,
-        "plateaus": [{**s.to_dict(), "calibration_frame": s.frame in calibrated} for s in scores],
-        "n_points": len(pts),
-    }
-    write_json_atomic(out / "measure.json", payload)
+    written = [str(report.ply), "measure.json", "measure.png"]
+    if scored := score_if_truth(report.json, dataset):
+        written.append(scored.path.name)
+    console().print(f"wrote {', '.join(written)} ({report.n_points} points)")
 
+
+def _print_cylinder(m: Any) -> None:
+    """The plateau table of a calibration cylinder."""
     from rich.table import Table
 
     from boresim.commands import console
 
+    scores, calibrated = m.scores, m.calibration_frames
     con = console()
     t = Table(title="plateau depths: relative method vs triangulation, vs the drawing")
     for c in (
@@ -165,17 +175,10 @@ def _run_cylinder(
             f"{1e3 * s.sigma_h_mm:.2f}",
         )
     con.print(t)
-    _plot(out, frames, scores)
-    written = [str(out / "surface.ply"), "measure.json", "measure.png"]
-    from boresim.commands.score import score_if_truth
-
-    if scored := score_if_truth(out / "measure.json", args.dataset):
-        written.append(scored.path.name)
-    con.print(f"wrote {', '.join(written)} ({len(pts)} points)")
-    return 0
 
 
-def _plot(out: Any, frames: list[Any], scores: list[Any]) -> None:
+def _plot_cylinder(out: Any, frames: list[Any], scores: list[Any]) -> None:
+    """measure.png of a calibration cylinder: depth deviations, one stripe profile."""
     import matplotlib
     import numpy as np
 
@@ -212,40 +215,18 @@ def _plot(out: Any, frames: list[Any], scores: list[Any]) -> None:
     plt.close(fig)
 
 
-def _run_rifled(
-    args: argparse.Namespace, ds: Any, out: Any, camera: Any, plane: Any, head: dict[str, Any]
-) -> int:
-    """Rifled bore: :func:`boresim.calib.bore.measure_rifled_bore`, tables, PLY, plots."""
+def _print_rifled(m: Any, cal: float) -> None:
+    """The per-station table, the rifling line and the defect candidates of a rifled bore."""
     import math
-    from pathlib import Path
 
-    import numpy as np
     from rich.table import Table
 
-    from boresim.calib import bore as B
-    from boresim.calib import groove as G
-    from boresim.calib.result import write_json_atomic
     from boresim.commands import console
 
-    out = Path(str(out))
-    from boresim.cli import StageFailure, UsageError
-
-    frames = G.stripe_frames_profiles(ds, camera, plane, args.method)
-    if not frames:
-        raise UsageError(f"{args.dataset}: no stripe frames")
-    part = ds.rig_section("part")
-    m = B.measure_rifled_bore(frames, part, ds.noise_model)
-    if not m:
-        raise StageFailure(f"rifled-bore measurement failed: {getattr(m, 'reason', '')}")
-    assert isinstance(m, B.BoreMeasurement)
-    out.mkdir(parents=True, exist_ok=True)
-    G.write_ply(out / "surface.ply", m.points_bore_mm)
-    write_json_atomic(out / "measure.json", {**head, **m.to_dict()})
     con = console()
     t = Table(title="rifled bore per station: land / floor radius, depth, diameter")
     for c in ("station z", "z mm", "rolls", "land r", "floor r", "depth", "D mm", "growth mm"):
         t.add_column(c)
-    cal = float(part.get("caliber_mm", math.nan))
     for s in m.stations:
         t.add_row(
             f"{s.station_z_mm:.1f}",
@@ -281,7 +262,15 @@ def _run_rifled(
         )
     con.print(t3)
 
+
+def _plot_rifled(out: Any, m: Any, cal: float, n_grooves: int) -> None:
+    """measure.png of a rifled bore: wear profile, one frame's radius profile, coverage."""
+    import math
+
     import matplotlib
+    import numpy as np
+
+    from boresim.calib.measure.bore_twist import Helix, model_is_groove
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
@@ -301,12 +290,12 @@ def _run_rifled(
     ax[0].legend(fontsize=7)
     pr = max(m.profiles, key=lambda p: len(p.r_mm) * p.two_level)
     ax[1].plot(np.degrees(pr.theta_rad), pr.r_mm, ".", ms=2, label=f"{pr.frame_id} points")
-    if isinstance(m.helix, B.Helix) and len(m.widths.groove_mm):
-        g, _ = B.model_is_groove(
+    if isinstance(m.helix, Helix) and len(m.widths.groove_mm):
+        g, _ = model_is_groove(
             pr.theta_rad,
             pr.z_mm,
             m.helix,
-            int(part["n_grooves"]),
+            n_grooves,
             float(np.median(m.widths.groove_mm)) / m.truth["R"],
         )
         lo, hi = pr.levels_mm
@@ -328,10 +317,3 @@ def _run_rifled(
 
     save_figure(fig, out / "measure.png")
     plt.close(fig)
-    written = [str(out / "surface.ply"), "measure.json", "measure.png"]
-    from boresim.commands.score import score_if_truth
-
-    if scored := score_if_truth(out / "measure.json", args.dataset):
-        written.append(scored.path.name)
-    con.print(f"wrote {', '.join(written)} ({len(P)} points)")
-    return 0

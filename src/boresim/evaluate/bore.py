@@ -3,7 +3,7 @@
 The truth is the as-built bore's feature table (:func:`boresim.geometry.analytic.
 rifled_features` of the true scene): land and groove-floor radii with the wear profile, the
 twist, the groove and land widths, and the labelled defects, which the measurement's
-candidates are matched to (:func:`boresim.calib.bore.match_defects`).
+candidates are matched to (:func:`boresim.calib.measure.bore_truth.match_defects`).
 """
 
 from __future__ import annotations
@@ -16,11 +16,12 @@ from boresim.evaluate.truth import Truth
 
 def score_bore(payload: dict[str, Any], truth: Truth) -> dict[str, Any]:
     """The ``score`` section of a rifled-bore measurement (module docstring)."""
-    from boresim.calib import bore as B
     from boresim.calib.groove import features_of
+    from boresim.calib.measure.bore_defects import DefectCandidate
+    from boresim.calib.measure.bore_truth import match_defects, truth_radius
 
     feats = features_of(truth.part) or {}
-    radius = B._truth_radius(feats) if feats else None
+    radius = truth_radius(feats) if feats else None
     stations = []
     for s in payload.get("stations", []):
         if radius is None:
@@ -39,12 +40,12 @@ def score_bore(payload: dict[str, Any], truth: Truth) -> dict[str, Any]:
             }
         )
     cands = [
-        B.DefectCandidate(
+        DefectCandidate(
             c["z_mm"], c["theta_rad"], c["depth_mm"], c["n_points"], list(c.get("frames", []))
         )
         for c in payload.get("candidates", [])
     ]
-    defects = B.match_defects(cands, feats.get("defects", []), [])
+    defects = match_defects(cands, feats.get("defects", []), [])
     h, w = payload.get("helix") or {}, payload.get("widths") or {}
     out: dict[str, Any] = {
         "kind": "measurement",

@@ -229,8 +229,8 @@ class StepTargetSource:
     def render(self, scene: Scene, spec: FrameSpec, variant: str) -> RenderedFrame:
         from boresim.render.camera import sensor_dict
         from boresim.render.checkerboard import diffuse, mitsuba_mesh, sampler_for
+        from boresim.render.laser_sheet import camera_coverage, laser_projector, laser_texture
         from boresim.render.radiometry import radiance_to_photons
-        from boresim.render.stripe import camera_coverage, laser_texture
         from boresim.render.variant import set_variant
 
         t = scene.target
@@ -247,7 +247,6 @@ class StepTargetSource:
         tex = laser_texture(probe, laser, D)
         lighting = getattr(scene, "lighting", None)
         ambient = float(lighting.radiance_w_m2_sr) if lighting is not None else AMBIENT_W_M2_SR
-        flip = np.diag([-1.0, -1.0, 1.0, 1.0])
         meshes = target_meshes(t)
         max_depth = self.max_depth if self.max_depth is not None else scene.render.max_depth
         d: dict[str, Any] = {
@@ -260,19 +259,7 @@ class StepTargetSource:
                 seed=int(spec.params.get("render_seed", scene.seed)),
                 sampler=sampler_for(spp),
             ),
-            "laser": {
-                "type": "projector",
-                "fov": tex.fov_deg,
-                "fov_axis": "x",
-                "scale": float(tex.scale),
-                "to_world": mi.ScalarTransform4f((P.T_probe_laser_virtual(probe) @ flip).tolist()),
-                "irradiance": {
-                    "type": "bitmap",
-                    "bitmap": mi.Bitmap(np.ascontiguousarray(tex.data[..., None])),
-                    "raw": True,
-                    "filter_type": "bilinear",
-                },
-            },
+            "laser": laser_projector(mi, tex, P.T_probe_laser_virtual(probe)),
             "ambient": {
                 "type": "constant",
                 "radiance": {"type": "uniform", "value": ambient},
