@@ -296,7 +296,7 @@ def _plot_rifled(out: Any, m: Any, cal: float, n_grooves: int) -> None:
             pr.z_mm,
             m.helix,
             n_grooves,
-            float(np.median(m.widths.groove_mm)) / m.truth["R"],
+            float(np.median(m.widths.groove_mm)) / m.truth.radius_mm,
         )
         lo, hi = pr.levels_mm
         ax[1].fill_between(

@@ -6,7 +6,6 @@ Mitsuba ``projector`` whose texture is the light sheet (docs/rendering.md: mirro
 by the method of images; the laser is the only emitter). See docs/rendering.md, "Stripe
 frames", and :mod:`boresim.render.probe` for the frames.
 
-
 The light sheet and its texture are in :mod:`boresim.render.laser_sheet`, the wall and its
 mesh in :mod:`boresim.render.bore_surface`, the analytic centreline in
 :mod:`boresim.render.stripe_truth`; this module assembles and renders the frames.
@@ -14,7 +13,6 @@ mesh in :mod:`boresim.render.bore_surface`, the analytic centreline in
 
 from __future__ import annotations
 
-import logging
 import math
 from dataclasses import dataclass, field
 from typing import Any
@@ -33,8 +31,6 @@ from boresim.render.laser_sheet import LaserTexture, camera_coverage, laser_proj
 from boresim.render.stripe_truth import StationOptics, station_optics, stripe_truth, view_window
 from boresim.scene import CalibrationCylinder, Laser, Probe, Scene
 from boresim.transforms import Array, apply
-
-log = logging.getLogger(__name__)
 
 KIND = "stripe"
 

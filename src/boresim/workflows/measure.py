@@ -52,14 +52,13 @@ class MeasureReport:
     """What :func:`measure_dataset` measured and wrote.
 
     part : ``"calibration_cylinder"`` or ``"rifled_bore"``; exactly one of ``cylinder`` and
-    ``rifled`` is set, to the measurement of that part. payload : measure.json as written.
-    ply, json : the files written. n_points : points in the PLY. caliber_mm, n_grooves : the
+    ``rifled`` is set, to the measurement of that part. ply, json : the files written
+    (surface.ply, measure.json). n_points : points in the PLY. caliber_mm, n_grooves : the
     rifled bore's nominal land diameter and groove count (NaN, 0 for a cylinder).
     """
 
     part: str
     out: Path
-    payload: dict[str, Any]
     ply: Path
     json: Path
     n_points: int
@@ -141,6 +140,4 @@ def _write(
     out.mkdir(parents=True, exist_ok=True)
     G.write_ply(out / "surface.ply", points)
     write_json_atomic(out / "measure.json", payload)
-    return MeasureReport(
-        part, out, payload, out / "surface.ply", out / "measure.json", len(points), **found
-    )
+    return MeasureReport(part, out, out / "surface.ply", out / "measure.json", len(points), **found)

@@ -46,7 +46,7 @@ from __future__ import annotations
 import logging
 import math
 from collections.abc import Sequence
-from dataclasses import asdict, dataclass, field
+from dataclasses import asdict, dataclass
 from typing import Any
 
 import numpy as np
@@ -70,6 +70,19 @@ Array = NDArray[np.float64]
 log = logging.getLogger(__name__)
 
 
+@dataclass(frozen=True)
+class BoreReference:
+    """What a rifled-bore measurement is reported against: the nominal land radius of the
+    design and, when features.json was given, the true twist rate, helix angle and widths
+    (None without, or where features.json has none)."""
+
+    radius_mm: float
+    rate_rad_per_mm: float | None = None
+    helix_angle_deg: float | None = None
+    groove_width_mm: float | None = None
+    land_width_mm: float | None = None
+
+
 @dataclass
 class BoreMeasurement:
     """Everything :func:`measure_rifled_bore` finds; ``to_dict`` for measure.json."""
@@ -80,23 +93,23 @@ class BoreMeasurement:
     stations: list[StationLevels]
     candidates: list[DefectCandidate]
     defects: list[dict[str, Any]]
-    truth: dict[str, Any]
+    truth: BoreReference
     points_bore_mm: Array
-    info: dict[str, Any] = field(default_factory=dict)
+    twist_search_rad_per_mm: float = math.nan
 
     def __bool__(self) -> bool:
         return True
 
     def to_dict(self) -> dict[str, Any]:
         h = self.helix
-        R = float(self.truth.get("R", math.nan))
+        R = float(self.truth.radius_mm)
         return {
             "helix": (
                 {
                     **asdict(h),
                     "helix_angle_deg": math.degrees(h.helix_angle_rad(R)),
-                    "truth_rate_rad_per_mm": self.truth.get("rate"),
-                    "truth_helix_angle_deg": self.truth.get("helix_angle_deg"),
+                    "truth_rate_rad_per_mm": self.truth.rate_rad_per_mm,
+                    "truth_helix_angle_deg": self.truth.helix_angle_deg,
                 }
                 if isinstance(h, Helix)
                 else {"failure": h.reason}
@@ -106,8 +119,8 @@ class BoreMeasurement:
                 "land_median_mm": _median(self.widths.land_mm),
                 "groove_mm": self.widths.groove_mm.tolist(),
                 "land_mm": self.widths.land_mm.tolist(),
-                "truth_groove_mm": self.truth.get("groove_width_mm"),
-                "truth_land_mm": self.truth.get("land_width_mm"),
+                "truth_groove_mm": self.truth.groove_width_mm,
+                "truth_land_mm": self.truth.land_width_mm,
                 "col_mm": self.widths.col_mm,
                 "tol_mm": self.widths.tol_mm,
             },
@@ -115,7 +128,7 @@ class BoreMeasurement:
             "candidates": [asdict(c) for c in self.candidates],
             "defects": self.defects,
             "n_points": len(self.points_bore_mm),
-            **self.info,
+            "twist_search_rad_per_mm": self.twist_search_rad_per_mm,
         }
 
 
@@ -158,11 +171,12 @@ def measure_rifled_bore(
     helix = fit_helix(centres, n, k_max)
     rate = helix.rate_rad_per_mm if isinstance(helix, Helix) else 0.0
     widths = measure_widths(profiles, rate, R)
-    truth: dict[str, Any] = {"R": R}
+    truth = BoreReference(R)
     radius_of = truth_radius(features)
     if features is not None:
-        truth.update(
-            rate=features.get("twist_rate_rad_per_mm"),
+        truth = BoreReference(
+            R,
+            rate_rad_per_mm=features.get("twist_rate_rad_per_mm"),
             helix_angle_deg=features.get("helix_angle_deg"),
             groove_width_mm=features.get("groove_width_mm"),
             land_width_mm=features.get("land_width_mm"),
@@ -184,5 +198,5 @@ def measure_rifled_bore(
         len(centres),
         len(cands),
     )
-    info = {"twist_search_rad_per_mm": min(TWIST_SEARCH_RAD_PER_MM, k_max)}
-    return BoreMeasurement(profiles, helix, widths, stations, cands, defects, truth, cloud, info)
+    search = min(TWIST_SEARCH_RAD_PER_MM, k_max)
+    return BoreMeasurement(profiles, helix, widths, stations, cands, defects, truth, cloud, search)
