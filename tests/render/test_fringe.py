@@ -7,8 +7,8 @@ import pytest
 from scipy import ndimage
 
 from boresim.patterns import gray_bit, trapezoid
+from boresim.render.common import RenderError
 from boresim.render.fringe import FringeSource, pattern_frames
-from boresim.render.stripe import RenderError
 from boresim.scene import Camera, PatternSet, Pose, Projector, Scene, Trajectory
 
 PERIOD = 32.0

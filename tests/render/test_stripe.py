@@ -7,8 +7,9 @@ import math
 import numpy as np
 import pytest
 
+from boresim.render.common import RenderError
 from boresim.render.frames import RenderedFrame
-from boresim.render.stripe import RenderError, StripeSource
+from boresim.render.stripe import StripeSource
 from boresim.scene import (
     CalibrationCylinder,
     Camera,

@@ -81,8 +81,8 @@ def _print_score(rep: Any, dataset: str, output: str) -> None:
 
     if not has_truth(dataset):
         return
-    from boresim.errors import UsageError
     from boresim.dataset import DatasetError
+    from boresim.errors import UsageError
     from boresim.evaluate.projector import score_cloud
     from boresim.evaluate.truth import open_truth
 
@@ -97,9 +97,9 @@ def _print_score(rep: Any, dataset: str, output: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from boresim.errors import StageFailure, UsageError
     from boresim.commands import check_camera_fits
     from boresim.dataset import DatasetError, open_dataset
+    from boresim.errors import StageFailure, UsageError
     from boresim.workflows import projector as wf
 
     try:
