@@ -218,8 +218,8 @@ for name, path in (("seed1_checkerboards_s", cb), ("seed1_stripes_s", cyl)):
     out[name] = dataset_time(load_scene(path))[0]
 # calibration last: OpenCV's worker threads slowed the renders that followed them
 from boresim.calib import calibrate_opencv, calibrate_zhang
-from boresim.calib.presets import seed1_setup
-from boresim.calib import synthesize
+from boresim.synth.camera import seed1_setup
+from boresim.synth.camera import synthesize
 rng = np.random.default_rng(7)
 s = seed1_setup(rng)
 obs = [synthesize(s.camera, s.object_points, s.T_cam_target, 0.2, rng) for _ in range(10)]

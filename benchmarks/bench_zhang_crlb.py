@@ -22,13 +22,11 @@ from boresim.calib import (
     calibrate_with_holdout,
     calibrate_zhang,
     crlb,
-    evaluate,
-    synthesize,
 )
-from boresim.calib.evaluate import format_table1
 from boresim.calib.model import intrinsics_vector
-from boresim.calib.presets import SEED1_TABLE1, seed1_setup, seed2_setup, zhang2000_setup
 from boresim.camera import CameraModel
+from boresim.evaluate.camera import evaluate, format_table1
+from boresim.synth.camera import SEED1_TABLE1, seed1_setup, seed2_setup, synthesize, zhang2000_setup
 
 NAMES = ("fx", "fy", "cx", "cy", "skew")
 

@@ -14,10 +14,11 @@ import pytest
 from boresim.calib.detect import GuardedDetector, detect_corners
 from boresim.calib.io import load_observations
 from boresim.calib.model import intrinsics_vector
-from boresim.calib.observations import board_points, random_board_poses
+from boresim.calib.observations import board_points
 from boresim.calib.result import read_opencv_yaml
 from boresim.camera import CameraModel
 from boresim.cli import main
+from boresim.synth.camera import random_board_poses
 from boresim.transforms import apply
 
 from .conftest import IMAGE_CAMERA, draw_checkerboard, write_checkerboard_dataset

@@ -12,10 +12,9 @@ from boresim.calib import (
     calibrate_opencv,
     calibrate_tsai,
     calibrate_zhang,
-    synthesize,
 )
 from boresim.calib.observations import board_points, pose_from_rvec
-from boresim.calib.presets import SEED1_CAMERA, seed1_setup
+from boresim.synth.camera import SEED1_CAMERA, seed1_setup, synthesize
 
 
 def _obs(n_views: int, sigma: float = 0.1) -> Observations:

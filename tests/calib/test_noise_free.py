@@ -12,9 +12,15 @@ import pytest
 
 from boresim.calib import CalibrationFlags, calibrate_opencv, calibrate_tsai, calibrate_zhang
 from boresim.calib.model import intrinsics_vector
-from boresim.calib.observations import board_points, random_board_poses, synthesize
-from boresim.calib.presets import seed1_setup, seed2_setup, zhang2000_setup
+from boresim.calib.observations import board_points
 from boresim.camera import CameraModel
+from boresim.synth.camera import (
+    random_board_poses,
+    seed1_setup,
+    seed2_setup,
+    synthesize,
+    zhang2000_setup,
+)
 from boresim.transforms import rotation_angle
 
 REL = 1e-6

@@ -6,9 +6,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from boresim.calib import calibrate_with_holdout, calibrate_zhang, evaluate, synthesize
-from boresim.calib.evaluate import format_table1
-from boresim.calib.presets import SEED1_TABLE1, seed1_setup, seed2_setup
+from boresim.calib import calibrate_with_holdout, calibrate_zhang
+from boresim.evaluate.camera import evaluate, format_table1
+from boresim.synth.camera import SEED1_TABLE1, seed1_setup, seed2_setup, synthesize
 
 
 @pytest.mark.parametrize("preset,sigma", [("seed1", 0.1), ("seed1", 0.3), ("seed2", 0.2)])

@@ -19,13 +19,12 @@ from boresim.calib import (
     calibrate_tsai,
     calibrate_zhang,
     crlb,
-    evaluate,
-    synthesize,
 )
 from boresim.calib.model import intrinsics_vector
-from boresim.calib.observations import board_points, random_board_poses
-from boresim.calib.presets import seed1_setup, zhang2000_setup
+from boresim.calib.observations import board_points
 from boresim.camera import CameraModel
+from boresim.evaluate.camera import evaluate
+from boresim.synth.camera import random_board_poses, seed1_setup, synthesize, zhang2000_setup
 
 ZHANG_FLAGS = CalibrationFlags(fix_skew=False, fix_distortion=True)  # Zhang 2000 §5.1
 N_TRIALS = 200

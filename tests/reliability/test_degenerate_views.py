@@ -12,12 +12,12 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from boresim.calib import calibrate_opencv, calibrate_tsai, calibrate_zhang, synthesize
+from boresim.calib import calibrate_opencv, calibrate_tsai, calibrate_zhang
 from boresim.calib.observations import board_points, pose_from_rvec
-from boresim.calib.presets import SEED1_CAMERA
 from boresim.cli import main
 from boresim.render.pipeline import render_dataset
 from boresim.scene import load_scene, scene_from_dict, scene_to_dict, with_image_scale
+from boresim.synth.camera import SEED1_CAMERA, synthesize
 
 REPO = Path(__file__).resolve().parents[2]
 METHODS = (calibrate_zhang, calibrate_opencv, calibrate_tsai)

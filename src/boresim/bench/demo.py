@@ -311,7 +311,7 @@ def step_check(ctx: DemoContext) -> Section:
 def step_camera(ctx: DemoContext) -> Section:
     """Seed 1 §4.1: calibrate on 14 of the 15 board poses, check on the 15th
     (``boresim calibrate camera``)."""
-    from boresim.calib.presets import SEED1_TABLE1
+    from boresim.synth.camera import SEED1_TABLE1
 
     ds = ctx.results["datasets"]["checkerboard"]
     cam = ctx.out / "camera.json"

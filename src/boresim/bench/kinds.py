@@ -129,9 +129,14 @@ def calib_setup(
     covers the same part of the image with weaker perspective (a longer lens).
     """
     from boresim.calib import CalibrationFlags
-    from boresim.calib.observations import board_points, random_board_poses
-    from boresim.calib.presets import SEED1_CAMERA, SEED2_CAMERA, zhang2000_setup
+    from boresim.calib.observations import board_points
     from boresim.camera import CameraModel
+    from boresim.synth.camera import (
+        SEED1_CAMERA,
+        SEED2_CAMERA,
+        random_board_poses,
+        zhang2000_setup,
+    )
 
     preset = base.get("preset", "zhang2000")
     scale = float(_param(params, base, "camera.focal_scale", 1.0))
@@ -178,8 +183,9 @@ def calib_setup(
 
 def run_calib_points(task: dict[str, Any]) -> list[dict[str, Any]]:
     """Rows (one per algorithm) of a ``calib_points`` task: ``trials`` noisy syntheses."""
-    from boresim.calib import calibrate_camera, crlb, synthesize
+    from boresim.calib import calibrate_camera, crlb
     from boresim.calib.model import intrinsics_vector
+    from boresim.synth.camera import synthesize
 
     params, base = task["params"], task["base"]
     rng = np.random.default_rng(np.random.SeedSequence(**task["seed_sequence"]))

@@ -396,9 +396,9 @@ def perf_figures(repeats: int = 3) -> list[PerfFigure]:
     """Speed ratios measured in this run (each against its peer, same process)."""
     import numpy as np
 
-    from boresim.calib import calibrate_opencv, calibrate_zhang, synthesize
+    from boresim.calib import calibrate_opencv, calibrate_zhang
     from boresim.calib import stripe as S
-    from boresim.calib.presets import seed1_setup
+    from boresim.synth.camera import seed1_setup, synthesize
 
     out: list[PerfFigure] = []
     rng = np.random.default_rng(7)

@@ -5,18 +5,22 @@ Camera calibration:
 - :func:`calibrate_zhang` — Zhang's planar method (closed form + LM, 5-parameter Brown).
 - :func:`calibrate_tsai` — Tsai's two-step RAC method (seed 1 Eqs. 1–4).
 - :func:`calibrate_opencv` — ``cv2.calibrateCamera``, the peer reference.
-- :func:`evaluate` — errors against the true camera; seed 1 Table 1 and hold-out check.
+- :func:`calibrate_with_holdout` — the seed 1 hold-out protocol; :func:`solve_pose` — a
+  view's pose with the intrinsics held fixed.
 
-Each returns a :class:`CalibrationResult` or a falsy :class:`CalibrationFailure`.
+Scoring against the true camera is in :mod:`boresim.evaluate.camera`; synthetic
+observations and the papers' rigs are in :mod:`boresim.synth.camera`.
+
+Each method returns a :class:`CalibrationResult` or a falsy :class:`CalibrationFailure`.
 """
 
 from __future__ import annotations
 
 from typing import Any
 
-from boresim.calib.evaluate import Evaluation, calibrate_with_holdout, evaluate, solve_pose
+from boresim.calib.holdout import calibrate_with_holdout, solve_pose
 from boresim.calib.model import INTRINSIC_NAMES, CalibrationFlags, crlb
-from boresim.calib.observations import Observations, board_points, synthesize
+from boresim.calib.observations import Observations, board_points
 from boresim.calib.opencv_ref import calibrate_opencv
 from boresim.calib.result import Calibration, CalibrationFailure, CalibrationResult
 from boresim.calib.tsai import calibrate_tsai
@@ -48,7 +52,6 @@ __all__ = [
     "CalibrationFailure",
     "CalibrationFlags",
     "CalibrationResult",
-    "Evaluation",
     "Observations",
     "board_points",
     "calibrate_camera",
@@ -57,7 +60,5 @@ __all__ = [
     "calibrate_with_holdout",
     "calibrate_zhang",
     "crlb",
-    "evaluate",
     "solve_pose",
-    "synthesize",
 ]

@@ -9,7 +9,7 @@ images: the truth of a synthetic dataset is read by :mod:`boresim.evaluate` only
 from __future__ import annotations
 
 import logging
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -49,11 +49,13 @@ class FrameReport:
 
 @dataclass
 class LoadedObservations:
-    """Observations plus the per-frame report."""
+    """Observations plus the per-frame report, and where they were read from: a dataset
+    (its folder name) or a folder of images (its path)."""
 
     observations: Observations
     frames: list[FrameReport]
-    info: dict[str, Any] = field(default_factory=dict)
+    dataset: str | None = None
+    images: str | None = None
 
 
 def _read_image(path: Path) -> NDArray[Any]:
@@ -157,7 +159,7 @@ def _from_dataset(
     obs = Observations(
         (int(size[0]), int(size[1])), objs, imgs, ids, {"dataset": root.name, "corners": "detect"}
     )
-    return LoadedObservations(obs, reports, {"dataset": root.name})
+    return LoadedObservations(obs, reports, dataset=root.name)
 
 
 def _check_image_files(files: list[Path]) -> None:
@@ -226,4 +228,4 @@ def _from_images(
             guard.close()
     assert size is not None
     obs = Observations(size, objs, imgs, ids, {"images": str(root), "corners": "detect"})
-    return LoadedObservations(obs, reports, info={"images": str(root)})
+    return LoadedObservations(obs, reports, images=str(root))

@@ -1,10 +1,10 @@
-"""Point observations of a calibration target, and their synthesis from a known camera.
+"""Point observations of a calibration target.
 
 An :class:`Observations` holds, per view, the target points in the target frame (mm) and
 where they were seen in the image (px, (0, 0) = centre of the top-left pixel). It is what
 every calibration method consumes, whether the points came from a corner detector, from a
-dataset's truth, or from :func:`synthesize` (points projected through a true camera plus
-Gaussian noise, the setup of Zhang 2000 §5.1).
+dataset's truth, or from :func:`boresim.synth.camera.synthesize` (points projected through
+a true camera plus Gaussian noise, the setup of Zhang 2000 §5.1).
 """
 
 from __future__ import annotations
@@ -16,8 +16,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from boresim.camera import CameraModel
-from boresim.transforms import apply, make_T, rodrigues
+from boresim.transforms import make_T, rodrigues
 
 Array = NDArray[np.float64]
 
@@ -117,93 +116,3 @@ def board_points(inner_corners: tuple[int, int], square_mm: float) -> Array:
 def pose_from_rvec(rvec: ArrayLike, t_mm: ArrayLike) -> Array:
     """``T_cam_target`` from an axis-angle vector (rad) and a translation (mm)."""
     return make_T(rodrigues(rvec), t_mm)
-
-
-def project_views(
-    camera: CameraModel, object_points: Sequence[Array], T_cam_target: Sequence[ArrayLike]
-) -> list[Array]:
-    """Noise-free pixels of every view: ``camera.project(T_cam_target @ X)``."""
-    return [camera.project(apply(T, X)) for X, T in zip(object_points, T_cam_target, strict=True)]
-
-
-def synthesize(
-    camera: CameraModel,
-    object_points: Sequence[Array] | Array,
-    T_cam_target: Sequence[ArrayLike],
-    sigma_px: float,
-    rng: np.random.Generator,
-    *,
-    source: dict[str, Any] | None = None,
-) -> Observations:
-    """Observations of a target seen by ``camera`` with iid Gaussian pixel noise.
-
-    Parameters
-    ----------
-    camera : the true camera.
-    object_points : (N, 3) mm, one target for all views, or a list of (N_i, 3).
-    T_cam_target : list of (4, 4) — true pose of the target in each view.
-    sigma_px : standard deviation of the noise on each pixel axis (u and v), px.
-    rng : random generator (the only source of randomness).
-    """
-    if isinstance(object_points, np.ndarray):
-        objs = [np.asarray(object_points, dtype=np.float64)] * len(T_cam_target)
-    else:
-        objs = [np.asarray(p, dtype=np.float64) for p in object_points]
-    clean = project_views(camera, objs, T_cam_target)
-    noisy = [q + sigma_px * rng.standard_normal(q.shape) for q in clean]
-    src = {"synthetic": True, "sigma_px": float(sigma_px)}
-    src.update(source or {})
-    return Observations(camera.image_size, objs, noisy, source=src)
-
-
-def random_board_poses(
-    camera: CameraModel,
-    object_points: Array,
-    n_views: int,
-    rng: np.random.Generator,
-    *,
-    distance_mm: tuple[float, float],
-    max_tilt_deg: float = 35.0,
-    min_tilt_deg: float = 10.0,
-    margin_px: float = 10.0,
-    max_tries: int = 10000,
-) -> list[Array]:
-    """Random poses of a target that keep all its points inside the image.
-
-    The target centre is put on the ray through a random pixel at a random distance, then
-    tilted about a random axis in the target plane by ``min_tilt_deg..max_tilt_deg`` and
-    spun about its normal; a pose is kept when every point projects ``margin_px`` inside the
-    image. Tilts give Zhang's method the non-parallel planes it needs.
-
-    Returns
-    -------
-    list of (4, 4) ``T_cam_target``.
-    """
-    X = np.asarray(object_points, dtype=np.float64)
-    centre = 0.5 * (X.min(axis=0) + X.max(axis=0))
-    w, h = camera.image_size
-    poses: list[Array] = []
-    for _ in range(max_tries):
-        if len(poses) == n_views:
-            break
-        q = rng.uniform([0.2 * w, 0.2 * h], [0.8 * w, 0.8 * h])
-        ray = camera.rays(q[None])[0]
-        d = rng.uniform(*distance_mm)
-        axis_angle = rng.uniform(0.0, 2.0 * np.pi)
-        tilt = np.deg2rad(rng.uniform(min_tilt_deg, max_tilt_deg))
-        spin = rng.uniform(-np.pi, np.pi)
-        R_tilt = rodrigues(tilt * np.array([np.cos(axis_angle), np.sin(axis_angle), 0.0]))
-        R = R_tilt @ rodrigues([0.0, 0.0, spin])
-        t = ray * d / ray[2] - R @ centre
-        T = make_T(R, t)
-        p = apply(T, X)
-        if np.any(p[:, 2] <= 0):
-            continue
-        uv = camera.project(p)
-        if np.all(np.isfinite(uv)) and np.all(
-            (uv >= margin_px) & (uv <= np.array([w - 1, h - 1]) - margin_px)
-        ):
-            poses.append(T)
-    if len(poses) < n_views:
-        raise ValueError(f"could only place {len(poses)} of {n_views} views inside the image")
-    return poses

@@ -21,7 +21,7 @@ Brown term ``x_d = x_u(1 + k1 r_u²)`` and minimise the error in the image (maxi
 likelihood under pixel noise) so that the result *is* a :class:`CameraModel` and Tsai is
 exact on every camera its model covers (k1 only, no tangential, principal point known). A
 camera with tangential distortion (or k2) is outside the model: the bias shows in the
-result (``notes``) and in :func:`boresim.calib.evaluate.evaluate`.
+result (``notes``) and in :func:`boresim.evaluate.camera.evaluate`.
 """
 
 from __future__ import annotations

@@ -140,7 +140,7 @@ def _run_camera(args: argparse.Namespace) -> int:
             res, held = cal(obs), None
         results[m] = res
         if isinstance(res, CalibrationResult) and held is not None and held.n_views:
-            from boresim.calib.evaluate import solve_pose
+            from boresim.calib.holdout import solve_pose
             from boresim.calib.model import rms
 
             r = solve_pose(res.camera, held.object_points[0], held.image_points[0])[1]
