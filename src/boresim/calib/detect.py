@@ -38,6 +38,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boresim.calib import tolerances as tol
+from boresim.calib.failure import Failure
 
 Array = NDArray[np.float64]
 log = logging.getLogger(__name__)
@@ -68,14 +69,12 @@ class CornerDetection:
 
 
 @dataclass
-class DetectionFailure:
-    """No board found (or the search timed out). Falsy; ``reason`` in one line."""
+class DetectionFailure(Failure):
+    """No board found (or the search timed out). Falsy (a
+    :class:`~boresim.calib.failure.Failure`); ``reason`` in one line, ``time_s`` the time
+    spent searching."""
 
-    reason: str
     time_s: float = 0.0
-
-    def __bool__(self) -> bool:
-        return False
 
 
 Detection = CornerDetection | DetectionFailure
@@ -321,7 +320,7 @@ class GuardedDetector:
             log.warning("corner detection timed out after %.1f s", self.timeout_s)
             self.close()
             return DetectionFailure(
-                f"detection timed out after {self.timeout_s:g} s", time.perf_counter() - t0
+                f"detection timed out after {self.timeout_s:g} s", time_s=time.perf_counter() - t0
             )
 
     def close(self) -> None:

@@ -17,6 +17,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from boresim.calib.failure import Failure
 from boresim.calib.model import INTRINSIC_NAMES, CalibrationFlags
 from boresim.calib.observations import Observations
 from boresim.camera import CameraModel
@@ -192,17 +193,27 @@ def _checked_camera(p: Path, cam: CameraModel) -> CameraModel:
     return cam
 
 
-@dataclass
-class CalibrationFailure:
-    """A calibration that could not be done. Falsy; ``reason`` says why in one line."""
+@dataclass(init=False)
+class CalibrationFailure(Failure):
+    """A calibration that could not be done. Falsy (a :class:`~boresim.calib.failure.Failure`);
+    ``reason`` says why in one line. Built as ``CalibrationFailure(method, reason,
+    observations, options)``."""
 
-    method: str
-    reason: str
+    method: str = ""
     observations: Observations | None = None
     options: dict[str, Any] = field(default_factory=dict)
 
-    def __bool__(self) -> bool:
-        return False
+    def __init__(
+        self,
+        method: str,
+        reason: str,
+        observations: Observations | None = None,
+        options: dict[str, Any] | None = None,
+    ) -> None:
+        super().__init__(reason)
+        self.method = method
+        self.observations = observations
+        self.options = {} if options is None else options
 
     def to_dict(self, include_observations: bool = False) -> dict[str, Any]:
         d: dict[str, Any] = {
