@@ -76,12 +76,10 @@ def test_garbage_does_not_raise() -> None:
     obs = Observations((1392, 1040), [X] * 4, [rng.uniform(0, 1000, (70, 2)) for _ in range(4)])
     for m in ("zhang", "tsai", "opencv", "nonsense"):
         r = calibrate_camera(obs, m)
-        # random pixels fit no camera: a failure that says why, or (never seen) a result
-        # whose residuals show it is no fit; never an exception, never a finite-looking NaN
-        if r:
-            assert np.isfinite(r.rms_px) and r.rms_px > 50.0, (m, r.rms_px)
-        else:
-            assert r.reason and m in (r.method, "nonsense"), (m, r.reason)
+        # random pixels fit no camera: every method fails, names itself and says why; never
+        # an exception, never a result (OpenCV once returned one with NaN residuals)
+        assert isinstance(r, CalibrationFailure) and not r, (m, r)
+        assert r.method == m and r.reason, (m, r.reason)
     assert "unknown method 'nonsense'" in calibrate_camera(obs, "nonsense").reason
 
 
@@ -95,3 +93,16 @@ def test_tsai_fronto_parallel_board() -> None:
     # closed form cannot give them, and says so
     assert not r
     assert "fronto-parallel" in r.reason, r.reason
+    # the same refusal for boards all within 3° of fronto-parallel; well-tilted boards
+    # calibrate (the refusal is the tilt, not the board or the camera)
+    for deg, refused in ((2.0, True), (20.0, False)):
+        a = np.radians(deg)
+        poses = [
+            pose_from_rvec([a, 0, 0], [-18, -12, 100]),
+            pose_from_rvec([0, -0.5 * a, 0], [-18, -12, 105]),
+        ]
+        obs = synthesize(SEED1_CAMERA, X, poses, 0.0, np.random.default_rng(4))
+        r = calibrate_tsai(obs)
+        assert bool(r) is not refused, (deg, getattr(r, "reason", ""))
+        if refused:
+            assert isinstance(r, CalibrationFailure) and "fronto-parallel" in r.reason

@@ -1,16 +1,29 @@
 """``boresim calibrate camera|laser|projector``: calibration from a dataset or real images.
 
 ``boresim calibrate camera DATASET [--method zhang|tsai|opencv|all] -o RESULT.json``
-detects the checkerboard corners (or takes them from the truth), calibrates, prints a table
-(with the truth and errors when the dataset is synthetic), writes RESULT.json atomically and
-an OpenCV FileStorage YAML next to it. Nothing heavy is imported at module level.
+detects the checkerboard corners, calibrates (:func:`boresim.workflows.camera.
+calibrate_camera_dataset`), writes RESULT.json atomically and an OpenCV FileStorage YAML next
+to it, scores the result when the dataset has a truth and prints a table (with the truth and
+errors when it does). Nothing heavy is imported at module level.
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
-from typing import Any
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from boresim.calib.result import CalibrationResult
+    from boresim.camera import CameraModel
+    from boresim.evaluate.camera import Evaluation
+    from boresim.evaluate.score import Scored
+    from boresim.workflows.camera import (
+        CameraCalibrationOptions,
+        CameraCalibrationReport,
+        HoldoutCheck,
+    )
 
 _INTR_ROWS = ("fx", "fy", "cx", "cy", "skew", "k1", "k2", "p1", "p2", "k3")
 
@@ -83,179 +96,171 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from boresim.cli import UsageError
+    from boresim.cli import StageFailure, UsageError
 
     target = getattr(args, "_calibrate", None)
     if target is None:
         raise UsageError("say what to calibrate: camera, laser or projector")
     if target != "camera":
-        try:
-            mod = importlib.import_module(f"boresim.commands.{args._module}")
-        except ImportError:
-            raise UsageError(f"'calibrate {target}' is not available in this build") from None
-        return int(mod.run(args) or 0)
-    return _run_camera(args)
+        return _run_module(target, args)
+    from boresim.calib.io import InputError
+    from boresim.commands import write_result
+    from boresim.commands.score import score_if_truth
+    from boresim.workflows.camera import calibrate_camera_dataset
+
+    options = _camera_options(args)
+    try:
+        report = calibrate_camera_dataset(options)
+    except InputError as err:
+        raise UsageError(str(err)) from None
+    out = Path(args.output)
+    if report.primary is None:  # every method failed: the previous result (if any) stays
+        failed_file = write_result(out, report.payload(), ok=False)
+        raise StageFailure(f"{'; '.join(report.failures)} (report in {failed_file})")
+    write_result(out, report.payload(), ok=True)
+    written = [str(out), *_write_yaml(report, out, args.yaml)]
+    # Scoring against the truth, when the dataset has one, goes to a file of its own: the
+    # result above is byte for byte the same with or without truth/.
+    if scored := score_if_truth(out, args.dataset, show=False):  # printed in the table
+        written.append(str(scored.path))
+    _print(report, written, scored)
+    if report.failures:
+        raise StageFailure("; ".join(report.failures))
+    return 0
 
 
-def _run_camera(args: argparse.Namespace) -> int:
-    from pathlib import Path
+def _run_module(target: str, args: argparse.Namespace) -> int:
+    """``calibrate laser`` / ``calibrate projector``: the command module of that target."""
+    from boresim.cli import UsageError
 
-    from boresim.calib import CalibrationFlags, calibrate_camera, calibrate_with_holdout
-    from boresim.calib.io import InputError, load_observations
-    from boresim.calib.result import CalibrationResult, write_opencv_yaml
-    from boresim.cli import StageFailure, UsageError
-    from boresim.provenance import result_header
+    try:
+        mod = importlib.import_module(f"boresim.commands.{args._module}")
+    except ImportError:
+        raise UsageError(f"'calibrate {target}' is not available in this build") from None
+    return int(mod.run(args) or 0)
+
+
+def _camera_options(args: argparse.Namespace) -> CameraCalibrationOptions:
+    """The workflow's options from the arguments (UsageError for a half-given board)."""
+    from boresim.calib import CalibrationFlags
+    from boresim.cli import UsageError
+    from boresim.workflows.camera import CameraCalibrationOptions
 
     if (args.board is None) != (args.square_mm is None):
         raise UsageError("--board and --square-mm go together")
     if args.square_mm is not None and args.square_mm <= 0:
         raise UsageError("--square-mm must be positive")
-    try:
-        loaded = load_observations(
-            args.dataset,
-            board=args.board,
-            square_mm=args.square_mm,
-            timeout_s=args.timeout_s or None,
-        )
-    except InputError as err:
-        raise UsageError(str(err)) from None
-    obs = loaded.observations
     flags = CalibrationFlags(
         fix_skew=not args.estimate_skew,
         fix_k3=not args.estimate_k3,
         fix_tangential=args.fix_tangential,
     )
-    methods = ["zhang", "tsai", "opencv"] if args.method == "all" else [args.method]
-    results: dict[str, Any] = {}
-    held_obs = None
-    for m in methods:
-        opts = {"principal_point": args.principal_point} if m == "tsai" else {}
+    return CameraCalibrationOptions(
+        dataset=Path(args.dataset),
+        method=args.method,
+        board=args.board,
+        square_mm=args.square_mm,
+        flags=flags,
+        principal_point=args.principal_point,
+        holdout=args.holdout,
+        timeout_s=args.timeout_s or None,
+    )
 
-        def cal(o: Any, m: str = m, opts: dict[str, Any] = opts) -> Any:
-            return calibrate_camera(o, m, flags, **opts)
 
-        if args.holdout is not None and obs.n_views > 1:
-            res, held = calibrate_with_holdout(obs, cal, args.holdout)
-        else:
-            res, held = cal(obs), None
-        results[m] = res
-        if isinstance(res, CalibrationResult) and held is not None and held.n_views:
-            from boresim.calib.holdout import solve_pose
-            from boresim.calib.model import rms
+def _write_yaml(report: CameraCalibrationReport, out: Path, yaml: str | None) -> list[str]:
+    """An OpenCV YAML per successful method: ``--yaml`` or RESULT.yaml for one method,
+    RESULT.<method>.yaml for several. Returns the paths written."""
+    from boresim.calib.result import CalibrationResult, write_opencv_yaml
 
-            r = solve_pose(res.camera, held.object_points[0], held.image_points[0])[1]
-            res.info["holdout_rms_px"] = rms(r)
-            res.info["holdout_view"] = held.view_ids[0]
-            held_obs = held
-
-    out = Path(args.output)
-    primary = next((r for r in results.values() if r), None)
-    payload: dict[str, Any] = {
-        **result_header("camera_calibration"),
-        "input": Path(args.dataset).name,
-        "frames": [f.to_dict() for f in loaded.frames],
-        "camera": primary.to_dict(include_observations=False) if primary else None,
-        "results": {m: r.to_dict() for m, r in results.items()},
-    }
-    if held_obs is not None:
-        payload["holdout"] = held_obs.to_dict()
-    from boresim.commands import write_result
-
-    if primary is None:  # every method failed: the previous result (if any) stays
-        failed_file = write_result(out, payload, ok=False)
-        reasons = "; ".join(f"{m}: {r.reason}" for m, r in results.items())
-        raise StageFailure(f"{reasons} (report in {failed_file})")
-    write_result(out, payload, ok=True)
-    written = [str(out)]
-    for m, r in results.items():
-        if r:
+    single = len(report.results) == 1
+    written = []
+    for m, r in report.results.items():
+        if isinstance(r, CalibrationResult):
             y = (
-                Path(args.yaml)
-                if args.yaml and len(methods) == 1
-                else (
-                    out.with_suffix(".yaml") if len(methods) == 1 else out.with_suffix(f".{m}.yaml")
-                )
+                Path(yaml)
+                if yaml and single
+                else (out.with_suffix(".yaml") if single else out.with_suffix(f".{m}.yaml"))
             )
             written.append(str(write_opencv_yaml(y, r)))
-    # Scoring against the truth, when the dataset has one, goes to a file of its own: the
-    # result above is byte for byte the same with or without truth/.
-    evals, true_camera = {}, None
-    from boresim.commands.score import score_if_truth
-
-    if scored := score_if_truth(out, args.dataset, show=False):  # printed in the table
-        evals, true_camera = scored.evaluations, scored.true_camera
-        written.append(str(scored.path))
-    _print(loaded, results, evals, written, true_camera)
-    failed = [f"{m}: {r.reason}" for m, r in results.items() if not r]
-    if failed:
-        raise StageFailure("; ".join(failed))
-    return 0
+    return written
 
 
-def _print(
-    loaded: Any,
-    results: dict[str, Any],
-    evals: dict[str, Any],
-    written: list[str],
-    truth: Any = None,
-) -> None:
-    from rich.table import Table
-
+def _print(report: CameraCalibrationReport, written: list[str], scored: Scored | None) -> None:
+    """The per-image report, the table of every successful method, failures, files."""
+    from boresim.calib.result import CalibrationFailure, CalibrationResult
     from boresim.commands import console
 
     con = console()
-    frames = loaded.frames
-    n_ok = sum(f.ok for f in frames)
-    con.print(f"boards found in {n_ok}/{len(frames)} images")
+    frames = report.loaded.frames
+    con.print(f"boards found in {sum(f.ok for f in frames)}/{len(frames)} images")
     for f in frames:
         if not f.ok:
             con.print(f"  [yellow]{f.view_id}[/]: {f.reason}")
-    ok = {m: r for m, r in results.items() if r}
+    ok = {m: r for m, r in report.results.items() if isinstance(r, CalibrationResult)}
     if ok:
-        t = Table(title="camera calibration (value ± std)")
-        t.add_column("param")
-        for m in ok:
-            t.add_column(m, justify="right")
-        if truth is not None:
-            t.add_column("truth", justify="right")
-            for m in ok:
-                t.add_column(f"{m} error", justify="right")
-        from boresim.calib.model import intrinsics_vector
-
-        tv = intrinsics_vector(truth) if truth is not None else None
-        for i, n in enumerate(_INTR_ROWS):
-            if not any(r.free[i] for r in ok.values()) and (tv is None or tv[i] == 0):
-                continue
-            prec = 3 if i < 5 else 5
-            row = [n]
-            for r in ok.values():
-                v = intrinsics_vector(r.camera)[i]
-                row.append(f"{v:.{prec}f} ± {r.std[i]:.{prec}f}" if r.free[i] else f"{v:.{prec}f}")
-            if tv is not None:
-                row.append(f"{tv[i]:.{prec}f}")
-                for m in ok:
-                    e = evals[m].params[n]
-                    rel = f" ({100 * e.rel_error:.3f}%)" if i < 4 else ""
-                    row.append(f"{e.abs_error:+.{prec}f}{rel}")
-            t.add_row(*row)
-        row = ["RMS px", *[f"{r.rms_px:.4f}" for r in ok.values()]]
-        if tv is not None:
-            row += [f"{next(iter(evals.values())).truth_rms_px:.4f}"] + [""] * len(ok)
-        t.add_row(*row)
-        if any("holdout_rms_px" in r.info for r in ok.values()):
-            row = [
-                "hold-out RMS px",
-                *[
-                    f"{r.info['holdout_rms_px']:.4f}" if "holdout_rms_px" in r.info else ""
-                    for r in ok.values()
-                ],
-            ]
-            t.add_row(*row, *([""] * (len(ok) + 1)) if tv is not None else ())
-        con.print(t)
+        evals, truth = (scored.evaluations, scored.true_camera) if scored else ({}, None)
+        con.print(_table(ok, report.holdout_checks, evals, truth))
         for m, r in ok.items():
             for note in r.notes:
                 con.print(f"  {m}: {note}")
-    for m, r in results.items():
-        if not r:
-            con.print(f"[red]{m} failed[/]: {r.reason}")
+    for m, res in report.results.items():
+        if isinstance(res, CalibrationFailure):
+            con.print(f"[red]{m} failed[/]: {res.reason}")
     con.print("wrote " + ", ".join(written))
+
+
+def _table(
+    ok: dict[str, CalibrationResult],
+    holdout: dict[str, HoldoutCheck],
+    evals: dict[str, Evaluation],
+    truth: CameraModel | None,
+) -> Any:
+    """The rich table: value ± std per method (and the truth and each method's error)."""
+    from rich.table import Table
+
+    from boresim.calib.model import intrinsics_vector
+
+    t = Table(title="camera calibration (value ± std)")
+    t.add_column("param")
+    for m in ok:
+        t.add_column(m, justify="right")
+    if truth is not None:
+        t.add_column("truth", justify="right")
+        for m in ok:
+            t.add_column(f"{m} error", justify="right")
+    tv = intrinsics_vector(truth) if truth is not None else None
+    for row in _intrinsic_rows(ok, evals, tv):
+        t.add_row(*row)
+    row = ["RMS px", *[f"{r.rms_px:.4f}" for r in ok.values()]]
+    if tv is not None:
+        row += [f"{next(iter(evals.values())).truth_rms_px:.4f}"] + [""] * len(ok)
+    t.add_row(*row)
+    if any(m in holdout for m in ok):
+        row = ["hold-out RMS px", *[f"{holdout[m].rms_px:.4f}" if m in holdout else "" for m in ok]]
+        t.add_row(*row, *([""] * (len(ok) + 1)) if tv is not None else ())
+    return t
+
+
+def _intrinsic_rows(
+    ok: dict[str, CalibrationResult], evals: dict[str, Evaluation], tv: Any
+) -> list[list[str]]:
+    """One row per intrinsic estimated by any method (or non-zero in the truth ``tv``)."""
+    from boresim.calib.model import intrinsics_vector
+
+    rows = []
+    for i, n in enumerate(_INTR_ROWS):
+        if not any(r.free[i] for r in ok.values()) and (tv is None or tv[i] == 0):
+            continue
+        prec = 3 if i < 5 else 5
+        row = [n]
+        for r in ok.values():
+            v = intrinsics_vector(r.camera)[i]
+            row.append(f"{v:.{prec}f} ± {r.std[i]:.{prec}f}" if r.free[i] else f"{v:.{prec}f}")
+        if tv is not None:
+            row.append(f"{tv[i]:.{prec}f}")
+            for m in ok:
+                e = evals[m].params[n]
+                rel = f" ({100 * e.rel_error:.3f}%)" if i < 4 else ""
+                row.append(f"{e.abs_error:+.{prec}f}{rel}")
+        rows.append(row)
+    return rows
