@@ -44,8 +44,8 @@ The truth is not read here; tests score the result against it.
 
 Modules: :mod:`~boresim.calib.dots.candidates` (step 1 and :func:`detect_dots`),
 :mod:`~boresim.calib.dots.geometry` (rows, poses, dot shapes),
-:mod:`~boresim.calib.dots.layout` (hypotheses, labelling, refinement),
-:mod:`~boresim.calib.dots.tolerances` (the limits named above).
+:mod:`~boresim.calib.dots.layout` (hypotheses, labelling, refinement); the limits named
+above are in :mod:`boresim.calib.tolerances`.
 """
 
 from __future__ import annotations
@@ -58,7 +58,7 @@ from boresim.calib.dots.candidates import (
 )
 from boresim.calib.dots.geometry import candidate_rows, predicted_dot_cov, shape_distance
 from boresim.calib.dots.layout import DotFailure, DotResult, find_step_target_dots
-from boresim.calib.dots.tolerances import (
+from boresim.calib.tolerances import (
     FILL_RATIO_RANGE,
     LINE_TOL_FRACTION,
     MATCH_TOL_FRACTION,

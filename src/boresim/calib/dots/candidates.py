@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from boresim.calib import laser_tolerances as ltol
-from boresim.calib.dots.tolerances import (
+from boresim.calib.tolerances import (
     FILL_RATIO_RANGE,
     MAX_CANDIDATES,
     MIN_AXIS_RATIO,

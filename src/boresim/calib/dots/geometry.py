@@ -10,7 +10,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from boresim.calib.dots.tolerances import LINE_TOL_FRACTION, MAX_ROWS, ROW_AREA_RATIO
+from boresim.calib.tolerances import LINE_TOL_FRACTION, MAX_ROWS, ROW_AREA_RATIO
 from boresim.camera import CameraModel, undistort_normalized
 from boresim.transforms import apply, make_T
 

@@ -23,7 +23,8 @@ from boresim.calib.dots.geometry import (
     reprojection_rms,
     shape_distance,
 )
-from boresim.calib.dots.tolerances import (
+from boresim.calib.failure import Failure
+from boresim.calib.tolerances import (
     MATCH_TOL_FRACTION,
     MAX_DOT_SIZE_FACTOR,
     MAX_HYPOTHESES,
@@ -34,7 +35,6 @@ from boresim.calib.dots.tolerances import (
     TIE_RMS_FACTOR,
     TIE_RMS_PX,
 )
-from boresim.calib.failure import Failure
 from boresim.camera import CameraModel
 from boresim.transforms import apply
 
