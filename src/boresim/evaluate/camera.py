@@ -18,7 +18,7 @@ reprojection RMS and the RMS the true camera itself reaches on the same observat
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Any
+from typing import Any, TypedDict
 
 import numpy as np
 from numpy.typing import NDArray
@@ -51,6 +51,15 @@ class ParamError:
     z: float  # abs_error / std (nan for fixed parameters)
 
 
+class ModelBias(TypedDict):
+    """Signs of a camera outside the method's model (see :func:`evaluate`): the largest
+    parameter error in reported standard deviations, and σ̂ over the synthesis noise σ
+    (nan when the observations do not record it)."""
+
+    max_abs_z: float
+    sigma_ratio: float
+
+
 @dataclass
 class Evaluation:
     """Errors of a calibration against the truth. See :func:`evaluate`."""
@@ -65,7 +74,9 @@ class Evaluation:
     holdout_view: str | None = None
     sigma_px: float = float("nan")
     noise_sigma_px: float | None = None
-    model_bias: dict[str, Any] = field(default_factory=dict)
+    model_bias: ModelBias = field(
+        default_factory=lambda: ModelBias(max_abs_z=float("nan"), sigma_ratio=float("nan"))
+    )
 
     def to_dict(self) -> dict[str, Any]:
         return {
@@ -156,7 +167,7 @@ def evaluate(
         ho_view = ",".join(holdout.view_ids)
     noise = obs.source.get("sigma_px")
     zs = np.array([v.z for v in errs.values() if np.isfinite(v.z)])
-    bias: dict[str, Any] = {
+    bias: ModelBias = {
         "max_abs_z": float(np.max(np.abs(zs))) if zs.size else float("nan"),
         "sigma_ratio": (result.sigma_px / float(noise)) if noise else float("nan"),
     }
