@@ -29,6 +29,7 @@ from boresim.calib.observations import Observations
 from boresim.calib.result import CalibrationResult
 from boresim.camera import CameraModel
 from boresim.evaluate.truth import Truth
+from boresim.transforms import apply
 
 Array = NDArray[np.float64]
 
@@ -151,8 +152,6 @@ def evaluate(
     for i, (X, q) in enumerate(zip(obs.object_points, obs.image_points, strict=True)):
         T0 = truth_poses[i] if truth_poses is not None else None
         if T0 is not None:
-            from boresim.transforms import apply
-
             tres.append(truth.project(apply(T0, X)) - q)
         else:
             tres.append(solve_pose(truth, X, q)[1])
