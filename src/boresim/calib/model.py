@@ -23,8 +23,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from boresim.calib import tolerances as tol
 from boresim.calib.observations import Observations
-from boresim.camera import CameraModel, distort_normalized
-from boresim.camera import distort_jacobian as _distort_jacobian
+from boresim.camera import CameraModel, distort_jacobian, distort_normalized
 from boresim.transforms import make_T, rodrigues, rotvec
 
 Array = NDArray[np.float64]
@@ -231,7 +230,7 @@ def project_with_jacobian(
     J_intr[:, 0, 5:10] = fx * dd[:, 0] + skew * dd[:, 1]  # A @ dd, A = [[fx, skew], [0, fy]]
     J_intr[:, 1, 5:10] = fy * dd[:, 1]
     # chain: uv <- xyd <- xy <- P <- (r, t)
-    Jd = _distort_jacobian(xy, dist)  # (N, 2, 2)
+    Jd = distort_jacobian(xy, dist)  # (N, 2, 2)
     dxy_dP = np.zeros((n, 2, 3))
     dxy_dP[:, 0, 0] = 1.0 / z
     dxy_dP[:, 1, 1] = 1.0 / z

@@ -41,7 +41,7 @@ def _laser(path: str | None) -> tuple[Any, Any]:
     from pathlib import Path
 
     from boresim.calib import laser as G
-    from boresim.cli import UsageError
+    from boresim.errors import UsageError
     from boresim.geom import Plane
 
     if path is None:
@@ -76,8 +76,8 @@ def _laser(path: str | None) -> tuple[Any, Any]:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from boresim.cli import StageFailure, UsageError
     from boresim.dataset import folder_lock
+    from boresim.errors import StageFailure, UsageError
     from boresim.workflows.measure import MeasureFailure, MeasureOptions, measure_dataset
 
     ds, camera = _open(args)
@@ -115,9 +115,9 @@ def _open(args: argparse.Namespace) -> tuple[Any, Any]:
     """The dataset and the camera calibration (UsageError when either cannot be read, or
     the camera is not of the dataset's image size)."""
     from boresim.calib.result import CameraFileError, read_camera
-    from boresim.cli import UsageError
     from boresim.commands import check_camera_fits
     from boresim.dataset import DatasetError, open_dataset
+    from boresim.errors import UsageError
 
     try:
         ds = open_dataset(args.dataset, validate=True)
