@@ -33,8 +33,8 @@ def main() -> None:
     ap.add_argument("--out", type=Path, default=None, help="keep the datasets here")
     args = ap.parse_args()
 
-    from boresim.calib import calibrate_camera, calibrate_with_holdout
-    from boresim.calib.io import load_observations
+    from boresim.calib.camera import calibrate_camera, calibrate_with_holdout
+    from boresim.calib.camera.io import load_observations
     from boresim.evaluate.camera import evaluate
     from boresim.render.checkerboard import CheckerboardSource
     from boresim.render.pipeline import render_dataset

@@ -26,8 +26,8 @@ import numpy as np
 
 from boresim.calib import fringe as F
 from boresim.calib import projector as PJ
-from boresim.calib.observations import Observations, board_points
-from boresim.calib.result import CalibrationResult
+from boresim.calib.camera.observations import Observations, board_points
+from boresim.calib.camera.result import CalibrationResult
 from boresim.evaluate import projector as EP
 from boresim.geom import Cylinder, Plane, Sphere
 from boresim.synth import fringe as SF

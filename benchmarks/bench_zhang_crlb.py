@@ -15,7 +15,7 @@ from typing import Any
 
 import numpy as np
 
-from boresim.calib import (
+from boresim.calib.camera import (
     CalibrationFlags,
     calibrate_opencv,
     calibrate_tsai,
@@ -23,7 +23,7 @@ from boresim.calib import (
     calibrate_zhang,
     crlb,
 )
-from boresim.calib.model import intrinsics_vector
+from boresim.calib.camera.model import intrinsics_vector
 from boresim.camera import CameraModel
 from boresim.evaluate.camera import evaluate, format_table1
 from boresim.synth.camera import SEED1_TABLE1, seed1_setup, seed2_setup, synthesize, zhang2000_setup

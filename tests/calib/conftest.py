@@ -18,7 +18,7 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from boresim.calib.observations import board_points
+from boresim.calib.camera.observations import board_points
 from boresim.camera import CameraModel, camera_json
 from boresim.dataset import DatasetWriter
 from boresim.transforms import apply

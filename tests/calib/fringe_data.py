@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 
 from boresim.calib import fringe as F
-from boresim.calib.observations import board_points
+from boresim.calib.camera.observations import board_points
 from boresim.geom import Plane
 from boresim.synth import fringe as SF
 from boresim.synth import projector as SP

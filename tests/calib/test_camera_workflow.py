@@ -8,10 +8,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from boresim.calib import CalibrationFlags
-from boresim.calib.io import InputError
-from boresim.calib.observations import board_points
-from boresim.calib.result import CalibrationFailure, CalibrationResult
+from boresim.calib.camera import CalibrationFlags
+from boresim.calib.camera.io import InputError
+from boresim.calib.camera.observations import board_points
+from boresim.calib.camera.result import CalibrationFailure, CalibrationResult
 from boresim.synth.camera import random_board_poses
 from boresim.workflows.camera import (
     CameraCalibrationOptions,

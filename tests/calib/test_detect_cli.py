@@ -11,11 +11,11 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from boresim.calib.detect import GuardedDetector, detect_corners
-from boresim.calib.io import load_observations
-from boresim.calib.model import intrinsics_vector
-from boresim.calib.observations import board_points
-from boresim.calib.result import read_opencv_yaml
+from boresim.calib.camera.detect import GuardedDetector, detect_corners
+from boresim.calib.camera.io import load_observations
+from boresim.calib.camera.model import intrinsics_vector
+from boresim.calib.camera.observations import board_points
+from boresim.calib.camera.result import read_opencv_yaml
 from boresim.camera import CameraModel
 from boresim.cli import main
 from boresim.synth.camera import random_board_poses
@@ -69,7 +69,7 @@ def test_a_misplaced_cluster_of_corners_is_recovered(poses: list[np.ndarray]) ->
     """A detector that puts a whole corner of the board on the wrong features (seen on a
     full-size render: 10 corners 5-17 px off) misleads the local neighbour prediction; the
     robust whole-grid homography restarts them onto the right corners."""
-    from boresim.calib.detect import _refine_checked, stretch
+    from boresim.calib.camera.detect import _refine_checked, stretch
 
     rng = np.random.default_rng(47)
     img = _dim(draw_checkerboard(IMAGE_CAMERA, poses[0], BOARD, SQUARE), 3000, 8, rng)

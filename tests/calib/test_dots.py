@@ -1,4 +1,4 @@
-"""Step-target dots found and ordered from the image alone (:mod:`boresim.calib.dots`).
+"""Step-target dots found and ordered from the image alone (:mod:`boresim.calib.laser.dots`).
 
 Frames: ``scenes/seed1_lightplane.toml`` (9 poses) at 1/4 scale (348×260, dots ≈ 3 px in
 radius), rendered in memory by the step-target frame source with the pipeline's per-frame
@@ -28,8 +28,8 @@ import numpy as np
 import pytest
 from numpy.typing import NDArray
 
-from boresim.calib import dots as D
-from boresim.calib.dots import detect_dots
+from boresim.calib.laser import dots as D
+from boresim.calib.laser.dots import detect_dots
 from boresim.camera import CameraModel
 
 PRESET = Path(__file__).resolve().parents[2] / "scenes" / "seed1_lightplane.toml"

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from boresim.calib import (
+from boresim.calib.camera import (
     CalibrationFailure,
     Observations,
     calibrate_camera,
@@ -13,7 +13,7 @@ from boresim.calib import (
     calibrate_tsai,
     calibrate_zhang,
 )
-from boresim.calib.observations import board_points, pose_from_rvec
+from boresim.calib.camera.observations import board_points, pose_from_rvec
 from boresim.synth.camera import SEED1_CAMERA, seed1_setup, synthesize
 
 

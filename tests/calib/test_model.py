@@ -1,10 +1,10 @@
-"""Projection Jacobian, flags and covariance plumbing of boresim.calib.model."""
+"""Projection Jacobian, flags and covariance plumbing of boresim.calib.camera.model."""
 
 from __future__ import annotations
 
 import numpy as np
 
-from boresim.calib.model import (
+from boresim.calib.camera.model import (
     INTRINSIC_NAMES,
     CalibrationFlags,
     camera_from_vector,
@@ -13,7 +13,7 @@ from boresim.calib.model import (
     pose_vector,
     project_with_jacobian,
 )
-from boresim.calib.observations import board_points, pose_from_rvec
+from boresim.calib.camera.observations import board_points, pose_from_rvec
 from boresim.transforms import apply
 
 

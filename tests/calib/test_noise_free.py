@@ -10,9 +10,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from boresim.calib import CalibrationFlags, calibrate_opencv, calibrate_tsai, calibrate_zhang
-from boresim.calib.model import intrinsics_vector
-from boresim.calib.observations import board_points
+from boresim.calib.camera import CalibrationFlags, calibrate_opencv, calibrate_tsai, calibrate_zhang
+from boresim.calib.camera.model import intrinsics_vector
+from boresim.calib.camera.observations import board_points
 from boresim.camera import CameraModel
 from boresim.synth.camera import (
     random_board_poses,

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from boresim.calib import calibrate_with_holdout, calibrate_zhang
+from boresim.calib.camera import calibrate_with_holdout, calibrate_zhang
 from boresim.evaluate.camera import evaluate, format_table1
 from boresim.synth.camera import SEED1_TABLE1, seed1_setup, seed2_setup, synthesize
 

@@ -15,8 +15,8 @@ import pytest
 
 from boresim.calib import fringe as F
 from boresim.calib import projector as PJ
-from boresim.calib.observations import Observations, board_points
-from boresim.calib.result import CalibrationResult
+from boresim.calib.camera.observations import Observations, board_points
+from boresim.calib.camera.result import CalibrationResult
 from boresim.camera import CameraModel
 from boresim.evaluate import projector as EP
 from boresim.geom import Cylinder, Plane, Sphere

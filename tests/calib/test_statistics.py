@@ -13,15 +13,15 @@ from typing import Any
 import numpy as np
 import pytest
 
-from boresim.calib import (
+from boresim.calib.camera import (
     CalibrationFlags,
     calibrate_opencv,
     calibrate_tsai,
     calibrate_zhang,
     crlb,
 )
-from boresim.calib.model import intrinsics_vector
-from boresim.calib.observations import board_points
+from boresim.calib.camera.model import intrinsics_vector
+from boresim.calib.camera.observations import board_points
 from boresim.camera import CameraModel
 from boresim.evaluate.camera import evaluate
 from boresim.synth.camera import random_board_poses, seed1_setup, synthesize, zhang2000_setup

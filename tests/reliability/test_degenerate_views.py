@@ -12,8 +12,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from boresim.calib import calibrate_opencv, calibrate_tsai, calibrate_zhang
-from boresim.calib.observations import board_points, pose_from_rvec
+from boresim.calib.camera import calibrate_opencv, calibrate_tsai, calibrate_zhang
+from boresim.calib.camera.observations import board_points, pose_from_rvec
 from boresim.cli import main
 from boresim.render.pipeline import render_dataset
 from boresim.scene import load_scene, scene_from_dict, scene_to_dict, with_image_scale

@@ -9,8 +9,8 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from boresim.calib import calibrate_camera
-from boresim.calib.io import load_observations
+from boresim.calib.camera import calibrate_camera
+from boresim.calib.camera.io import load_observations
 from boresim.evaluate.camera import evaluate
 from boresim.evaluate.truth import open_truth
 from boresim.render.checkerboard import CheckerboardSource

@@ -88,7 +88,7 @@ def validate(spec: SweepSpec) -> None:
             raise SweepError(f"base.preset: one of {', '.join(PRESETS)}")
         if spec.base.get("tsai_principal_point", "true") not in ("true", "centre"):
             raise SweepError("base.tsai_principal_point: 'true' or 'centre'")
-        from boresim.calib import CalibrationFlags
+        from boresim.calib.camera import CalibrationFlags
 
         try:
             CalibrationFlags(**spec.base.get("flags", {}))
@@ -129,8 +129,8 @@ def calib_setup(
     ``camera.focal_scale`` multiplies fx and fy *and* the target distance, so the target
     covers the same part of the image with weaker perspective (a longer lens).
     """
-    from boresim.calib import CalibrationFlags
-    from boresim.calib.observations import board_points
+    from boresim.calib.camera import CalibrationFlags
+    from boresim.calib.camera.observations import board_points
     from boresim.camera import CameraModel
     from boresim.synth.camera import (
         SEED1_CAMERA,
@@ -184,8 +184,8 @@ def calib_setup(
 
 def run_calib_points(task: dict[str, Any]) -> list[dict[str, Any]]:
     """Rows (one per algorithm) of a ``calib_points`` task: ``trials`` noisy syntheses."""
-    from boresim.calib import calibrate_camera, crlb
-    from boresim.calib.model import intrinsics_vector
+    from boresim.calib.camera import calibrate_camera, crlb
+    from boresim.calib.camera.model import intrinsics_vector
     from boresim.synth.camera import synthesize
 
     params, base = task["params"], task["base"]

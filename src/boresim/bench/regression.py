@@ -396,8 +396,8 @@ def perf_figures(repeats: int = 3) -> list[PerfFigure]:
     """Speed ratios measured in this run (each against its peer, same process)."""
     import numpy as np
 
-    from boresim.calib import calibrate_opencv, calibrate_zhang
     from boresim.calib import stripe as S
+    from boresim.calib.camera import calibrate_opencv, calibrate_zhang
     from boresim.synth.camera import seed1_setup, synthesize
     from boresim.synth.stripe import synthetic_stripe_image
 

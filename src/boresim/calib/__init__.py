@@ -1,64 +1,21 @@
-"""Calibration from observations (docs/calibration.md). Never imports ``render`` or mitsuba.
+"""Calibration and measurement on observations: what a real rig gives (images, recorded
+metadata, the nominal rig, earlier results), never the truth (docs/calibration.md).
 
-Camera calibration:
+One package per capability:
 
-- :func:`calibrate_zhang` — Zhang's planar method (closed form + LM, 5-parameter Brown).
-- :func:`calibrate_tsai` — Tsai's two-step RAC method (seed 1 Eqs. 1–4).
-- :func:`calibrate_opencv` — ``cv2.calibrateCamera``, the peer reference.
-- :func:`calibrate_with_holdout` — the seed 1 hold-out protocol; :func:`solve_pose` — a
-  view's pose with the intrinsics held fixed.
+- :mod:`boresim.calib.camera` — camera calibration: Zhang, Tsai, the OpenCV peer, corner
+  detection, the lens model, reading a camera dataset or a folder of images.
+- :mod:`boresim.calib.stripe` — laser-stripe centres (Steger, centroid, Gaussian fits) and
+  their Cramér–Rao bounds.
+- :mod:`boresim.calib.laser` — the light plane by cross-ratio (step-target dots in
+  :mod:`boresim.calib.laser.dots`) and the groove depth relation.
+- :mod:`boresim.calib.fringe` — phase-shifting decoding: wrapped phase, Gray code,
+  unwrapping, camera–projector correspondence.
+- :mod:`boresim.calib.projector` — projector calibration from phase maps, stereo, and
+  triangulation of point clouds.
+- :mod:`boresim.calib.measure` — measurement with a calibrated rig: groove depths on the
+  calibration cylinder, the rifled bore's profile, wear and defects.
 
-Scoring against the true camera is in :mod:`boresim.evaluate.camera`; synthetic
-observations and the papers' rigs are in :mod:`boresim.synth.camera`.
-
-Each method returns a :class:`CalibrationResult` or a falsy :class:`CalibrationFailure`.
+Every step returns a result or a falsy :class:`boresim.calib.failure.Failure` with a reason.
+Nothing here imports ``render``, mitsuba or the truth.
 """
-
-from __future__ import annotations
-
-from typing import Any
-
-from boresim.calib.holdout import calibrate_with_holdout, solve_pose
-from boresim.calib.model import INTRINSIC_NAMES, CalibrationFlags, crlb
-from boresim.calib.observations import Observations, board_points
-from boresim.calib.opencv_ref import calibrate_opencv
-from boresim.calib.result import Calibration, CalibrationFailure, CalibrationResult
-from boresim.calib.tsai import calibrate_tsai
-from boresim.calib.zhang import calibrate_zhang
-
-METHODS = ("zhang", "tsai", "opencv")
-
-
-def calibrate_camera(
-    obs: Observations,
-    method: str = "zhang",
-    flags: CalibrationFlags | None = None,
-    **options: Any,
-) -> Calibration:
-    """Dispatch to one method by name; ``options`` go to Tsai (``principal_point``, ...)."""
-    if method == "zhang":
-        return calibrate_zhang(obs, flags)
-    if method == "opencv":
-        return calibrate_opencv(obs, flags)
-    if method == "tsai":
-        return calibrate_tsai(obs, **options)
-    return CalibrationFailure(method, f"unknown method {method!r} (one of {', '.join(METHODS)})")
-
-
-__all__ = [
-    "INTRINSIC_NAMES",
-    "METHODS",
-    "Calibration",
-    "CalibrationFailure",
-    "CalibrationFlags",
-    "CalibrationResult",
-    "Observations",
-    "board_points",
-    "calibrate_camera",
-    "calibrate_opencv",
-    "calibrate_tsai",
-    "calibrate_with_holdout",
-    "calibrate_zhang",
-    "crlb",
-    "solve_pose",
-]

@@ -35,7 +35,7 @@ def write_result(path: Any, payload: Any, ok: bool) -> Any:
     goes to ``NAME.failed.json`` beside it (returned), and an earlier ``NAME.json`` stays."""
     from pathlib import Path
 
-    from boresim.calib.result import write_json_atomic
+    from boresim.calib.camera.result import write_json_atomic
 
     p = Path(path)
     if not ok:

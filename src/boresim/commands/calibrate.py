@@ -15,7 +15,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 if TYPE_CHECKING:
-    from boresim.calib.result import CalibrationResult
+    from boresim.calib.camera.result import CalibrationResult
     from boresim.camera import CameraModel
     from boresim.evaluate.camera import Evaluation
     from boresim.evaluate.score import Scored
@@ -103,7 +103,7 @@ def run(args: argparse.Namespace) -> int:
         raise UsageError("say what to calibrate: camera, laser or projector")
     if target != "camera":
         return _run_module(target, args)
-    from boresim.calib.io import InputError
+    from boresim.calib.camera.io import InputError
     from boresim.commands import write_result
     from boresim.commands.score import score_if_truth
     from boresim.workflows.camera import calibrate_camera_dataset
@@ -142,7 +142,7 @@ def _run_module(target: str, args: argparse.Namespace) -> int:
 
 def _camera_options(args: argparse.Namespace) -> CameraCalibrationOptions:
     """The workflow's options from the arguments (UsageError for a half-given board)."""
-    from boresim.calib import CalibrationFlags
+    from boresim.calib.camera import CalibrationFlags
     from boresim.errors import UsageError
     from boresim.workflows.camera import CameraCalibrationOptions
 
@@ -170,7 +170,7 @@ def _camera_options(args: argparse.Namespace) -> CameraCalibrationOptions:
 def _write_yaml(report: CameraCalibrationReport, out: Path, yaml: str | None) -> list[str]:
     """An OpenCV YAML per successful method: ``--yaml`` or RESULT.yaml for one method,
     RESULT.<method>.yaml for several. Returns the paths written."""
-    from boresim.calib.result import CalibrationResult, write_opencv_yaml
+    from boresim.calib.camera.result import CalibrationResult, write_opencv_yaml
 
     single = len(report.results) == 1
     written = []
@@ -187,7 +187,7 @@ def _write_yaml(report: CameraCalibrationReport, out: Path, yaml: str | None) ->
 
 def _print(report: CameraCalibrationReport, written: list[str], scored: Scored | None) -> None:
     """The per-image report, the table of every successful method, failures, files."""
-    from boresim.calib.result import CalibrationFailure, CalibrationResult
+    from boresim.calib.camera.result import CalibrationFailure, CalibrationResult
     from boresim.commands import console
 
     con = console()
@@ -218,7 +218,7 @@ def _table(
     """The rich table: value ± std per method (and the truth and each method's error)."""
     from rich.table import Table
 
-    from boresim.calib.model import intrinsics_vector
+    from boresim.calib.camera.model import intrinsics_vector
 
     t = Table(title="camera calibration (value ± std)")
     t.add_column("param")
@@ -245,7 +245,7 @@ def _intrinsic_rows(
     ok: dict[str, CalibrationResult], evals: dict[str, Evaluation], tv: Any
 ) -> list[list[str]]:
     """One row per intrinsic estimated by any method (or non-zero in the truth ``tv``)."""
-    from boresim.calib.model import intrinsics_vector
+    from boresim.calib.camera.model import intrinsics_vector
 
     rows = []
     for i, n in enumerate(_INTR_ROWS):

@@ -43,7 +43,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from pathlib import Path
 
-    from boresim.calib.result import CameraFileError, read_camera
+    from boresim.calib.camera.result import CameraFileError, read_camera
     from boresim.commands import check_camera_fits, console, write_result
     from boresim.commands.score import score_if_truth
     from boresim.dataset import DatasetError, open_dataset

@@ -88,7 +88,7 @@ _INDEX = {"fx": 0, "fy": 1, "cx": 2, "cy": 3, "k1": 5, "k2": 6, "p1": 7, "p2": 8
 
 def _intrinsics_lines(r: Any, ev: dict[str, Any], score: Any) -> list[str]:
     """Intrinsics of projector (both solvers) and camera, with their errors."""
-    from boresim.calib.model import intrinsics_vector
+    from boresim.calib.camera.model import intrinsics_vector
 
     names, idx = _NAMES, _INDEX
     lines = [f"  {'':<22}" + "".join(f"{n:>10}" for n in names) + f"{'RMS px':>10}"]
@@ -152,7 +152,7 @@ def _score(rep: Any, result: Any, dataset: str) -> tuple[Any, Any]:
 
 
 def run(args: argparse.Namespace) -> int:
-    from boresim.calib.io import InputError
+    from boresim.calib.camera.io import InputError
     from boresim.commands import write_result
     from boresim.dataset import DatasetError
     from boresim.errors import StageFailure, UsageError

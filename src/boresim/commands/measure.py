@@ -114,7 +114,7 @@ def run(args: argparse.Namespace) -> int:
 def _open(args: argparse.Namespace) -> tuple[Any, Any]:
     """The dataset and the camera calibration (UsageError when either cannot be read, or
     the camera is not of the dataset's image size)."""
-    from boresim.calib.result import CameraFileError, read_camera
+    from boresim.calib.camera.result import CameraFileError, read_camera
     from boresim.commands import check_camera_fits
     from boresim.dataset import DatasetError, open_dataset
     from boresim.errors import UsageError

@@ -23,10 +23,10 @@ from typing import Any, TypedDict
 import numpy as np
 from numpy.typing import NDArray
 
-from boresim.calib.holdout import solve_pose
-from boresim.calib.model import INTRINSIC_NAMES, intrinsics_vector, rms
-from boresim.calib.observations import Observations
-from boresim.calib.result import CalibrationResult
+from boresim.calib.camera.holdout import solve_pose
+from boresim.calib.camera.model import INTRINSIC_NAMES, intrinsics_vector, rms
+from boresim.calib.camera.observations import Observations
+from boresim.calib.camera.result import CalibrationResult
 from boresim.camera import CameraModel
 from boresim.evaluate.truth import Truth
 from boresim.transforms import apply

@@ -13,7 +13,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike
 
-from boresim.calib.model import intrinsics_vector
+from boresim.calib.camera.model import intrinsics_vector
 from boresim.camera import CameraModel
 from boresim.evaluate.truth import Truth
 from boresim.geom import Plane

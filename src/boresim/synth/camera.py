@@ -14,7 +14,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from boresim.calib.observations import Observations, board_points, pose_from_rvec
+from boresim.calib.camera.observations import Observations, board_points, pose_from_rvec
 from boresim.camera import CameraModel
 from boresim.transforms import apply, make_T, rodrigues
 

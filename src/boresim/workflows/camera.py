@@ -3,7 +3,7 @@ of images (corners detected), calibrated by one method or all three, optionally 
 seed 1 §4.1 hold-out check, and laid out as the result file's payload.
 
 :func:`calibrate_camera_dataset` takes :class:`CameraCalibrationOptions` and returns a
-:class:`CameraCalibrationReport`; it raises :class:`~boresim.calib.io.InputError` for input
+:class:`CameraCalibrationReport`; it raises :class:`~boresim.calib.camera.io.InputError` for input
 that cannot be calibrated from. Writing the result files and scoring them against the truth
 are the command's (:mod:`boresim.commands.calibrate`): the result is the same with or
 without ``truth/``.
@@ -16,13 +16,13 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-from boresim.calib import METHODS, CalibrationFlags, calibrate_camera, calibrate_with_holdout
-from boresim.calib import tolerances as tol
-from boresim.calib.holdout import solve_pose
-from boresim.calib.io import LoadedObservations, load_observations
-from boresim.calib.model import rms
-from boresim.calib.observations import Observations
-from boresim.calib.result import Calibration, CalibrationFailure, CalibrationResult
+from boresim.calib.camera import METHODS, CalibrationFlags, calibrate_camera, calibrate_with_holdout
+from boresim.calib.camera import tolerances as tol
+from boresim.calib.camera.holdout import solve_pose
+from boresim.calib.camera.io import LoadedObservations, load_observations
+from boresim.calib.camera.model import rms
+from boresim.calib.camera.observations import Observations
+from boresim.calib.camera.result import Calibration, CalibrationFailure, CalibrationResult
 from boresim.provenance import result_header
 
 
@@ -72,8 +72,8 @@ class CameraCalibrationReport:
     Attributes
     ----------
     dataset : the input folder. loaded : the observations and the per-image report.
-    results : per method, a :class:`~boresim.calib.result.CalibrationResult` or a falsy
-        :class:`~boresim.calib.result.CalibrationFailure`.
+    results : per method, a :class:`~boresim.calib.camera.result.CalibrationResult` or a falsy
+        :class:`~boresim.calib.camera.result.CalibrationFailure`.
     holdout_checks : per successful method, its :class:`HoldoutCheck` (hold-out runs only).
     holdout : the held-out view (None when no check was made).
     """
@@ -134,7 +134,7 @@ def calibrate_camera_dataset(options: CameraCalibrationOptions) -> CameraCalibra
 
     Raises
     ------
-    boresim.calib.io.InputError
+    boresim.calib.camera.io.InputError
         The input cannot be calibrated from (missing folder, no board, unreadable images).
     """
     loaded = load_observations(

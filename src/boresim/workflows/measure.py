@@ -17,10 +17,10 @@ from pathlib import Path
 from typing import Any
 
 from boresim.calib import laser as G
+from boresim.calib.camera.result import write_json_atomic
 from boresim.calib.failure import Failure
 from boresim.calib.measure.bore import BoreMeasurement, measure_rifled_bore
 from boresim.calib.measure.cylinder import CylinderMeasurement, measure_cylinder, write_ply
-from boresim.calib.result import write_json_atomic
 from boresim.camera import CameraModel
 from boresim.geom import Plane
 from boresim.provenance import result_header

@@ -23,6 +23,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from boresim.calib.camera.io import load_observations
+from boresim.calib.camera.model import CalibrationFlags
 from boresim.calib.failure import Failure
 from boresim.calib.fringe import (
     Correspondence,
@@ -32,8 +34,6 @@ from boresim.calib.fringe import (
     decode_correspondence,
     flag_counts,
 )
-from boresim.calib.io import load_observations
-from boresim.calib.model import CalibrationFlags
 from boresim.calib.projector import (
     TRANSFER_METHODS,
     PointCloud,
@@ -223,7 +223,7 @@ def calibrate_projector_dataset(
 
     Checkerboard frame ``checkerboard-PPPP`` and fringe frames ``fringe-PPPP-…`` of the same
     pose index PPPP are paired. Corners are detected
-    (``boresim.calib.io.load_observations``).
+    (``boresim.calib.camera.io.load_observations``).
     """
     loaded = load_observations(root, timeout_s=timeout_s)
     corrs_by_pose, _ = decode_dataset(root, phase=phase)

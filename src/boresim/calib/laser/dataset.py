@@ -5,7 +5,7 @@ feature table).
 
 Everything here reads observations: the images, frames.json's commanded stations and the
 nominal rig (rig.json), never ``truth/``. Stripe centres and dots come from
-:mod:`boresim.calib.stripe` and :mod:`boresim.calib.dots`; the probe optics from
+:mod:`boresim.calib.stripe` and :mod:`boresim.calib.laser.dots`; the probe optics from
 :mod:`boresim.optics`.
 """
 
@@ -185,14 +185,14 @@ def views_from_dataset(
     ds: Any, camera: CameraModel, method: str = "steger"
 ) -> list[tuple[StepTargetView, dict[str, Any]]]:
     """Step-target views of every ``light_plane`` frame, from the images alone: dots found
-    and ordered by :func:`boresim.calib.dots.find_step_target_dots` on the nominal target
+    and ordered by :func:`boresim.calib.laser.dots.find_step_target_dots` on the nominal target
     layout (rig.json) with ``camera``; stripe centres by
     :func:`boresim.calib.stripe.extract_stripe` (one per column); pose left to PnP.
 
     Returns (view, info) pairs; ``info`` has ``frame`` and ``dots`` (the detector's result,
     falsy with a reason when the dots were not found; such a view has no rows).
     """
-    from boresim.calib.dots import DotResult, find_step_target_dots
+    from boresim.calib.laser.dots import DotResult, find_step_target_dots
     from boresim.calib.stripe import StripeCentres, extract_stripe, noise_floor_dn
     from boresim.geometry.targets import step_target_points
 

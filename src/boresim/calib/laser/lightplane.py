@@ -157,7 +157,7 @@ def target_pose(camera: CameraModel, object_mm: ArrayLike, image_px: ArrayLike) 
     :func:`boresim.calib.solve_pose` degenerate: coplanar points are first mapped to a frame
     whose z = 0 plane holds them, solved as a planar target, and mapped back.
     """
-    from boresim.calib.holdout import solve_pose
+    from boresim.calib.camera.holdout import solve_pose
 
     X = np.asarray(object_mm, dtype=np.float64)
     q = np.asarray(image_px, dtype=np.float64)

@@ -37,7 +37,7 @@ spacing Δ: tolerance Δ + 4·√2·σ_edge + 2·mesh tolerance.
 Modules: steps 2–5 are :mod:`~boresim.calib.measure.bore_profile`,
 :mod:`~boresim.calib.measure.bore_twist`, :mod:`~boresim.calib.measure.bore_levels` and
 :mod:`~boresim.calib.measure.bore_defects`; their thresholds are in
-:mod:`~boresim.calib.measure.bore_tolerances`; :mod:`~boresim.calib.measure.bore_truth` reads
+:mod:`~boresim.calib.measure.tolerances`; :mod:`~boresim.calib.measure.bore_truth` reads
 the features.json truth (CAD radius, defect footprints, matching).
 """
 
@@ -56,7 +56,6 @@ from boresim.calib import laser as G
 from boresim.calib.measure.bore_defects import DefectCandidate, find_defects
 from boresim.calib.measure.bore_levels import StationLevels, station_levels
 from boresim.calib.measure.bore_profile import FrameProfile, frame_profile
-from boresim.calib.measure.bore_tolerances import TWIST_SEARCH_RAD_PER_MM
 from boresim.calib.measure.bore_truth import match_defects, truth_radius
 from boresim.calib.measure.bore_twist import (
     Helix,
@@ -65,6 +64,7 @@ from boresim.calib.measure.bore_twist import (
     fit_helix,
     measure_widths,
 )
+from boresim.calib.measure.tolerances import TWIST_SEARCH_RAD_PER_MM
 
 Array = NDArray[np.float64]
 log = logging.getLogger(__name__)

@@ -11,7 +11,8 @@ import numpy as np
 
 from boresim.calib.measure.bore_levels import StationLevels
 from boresim.calib.measure.bore_profile import FrameProfile
-from boresim.calib.measure.bore_tolerances import (
+from boresim.calib.measure.bore_twist import Helix, model_is_groove
+from boresim.calib.measure.tolerances import (
     DEFECT_EDGE_COLUMNS,
     DEFECT_END_MARGIN_MM,
     DEFECT_MAX_DEPTH_MM,
@@ -21,7 +22,6 @@ from boresim.calib.measure.bore_tolerances import (
     DEFECT_SIGMAS,
     DEFECT_STRIPE_END_COLUMNS,
 )
-from boresim.calib.measure.bore_twist import Helix, model_is_groove
 
 
 @dataclass

@@ -13,7 +13,7 @@ from numpy.typing import NDArray
 
 from boresim.calib.laser import tolerances as tol
 from boresim.calib.measure.bore_profile import FrameProfile
-from boresim.calib.measure.bore_tolerances import MIN_SEGMENT_COLUMNS, SEGMENT_EDGE_COLUMNS
+from boresim.calib.measure.tolerances import MIN_SEGMENT_COLUMNS, SEGMENT_EDGE_COLUMNS
 
 Array = NDArray[np.float64]
 

@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boresim.calib import laser as G
-from boresim.calib.measure.bore_tolerances import (
+from boresim.calib.measure.tolerances import (
     DEFECT_END_MARGIN_MM,
     EDGE_WINDOW_COLUMNS,
     GAP_COLUMNS,

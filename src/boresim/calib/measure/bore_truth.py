@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 
 from boresim.calib.measure.bore_defects import DefectCandidate
 from boresim.calib.measure.bore_profile import FrameProfile
-from boresim.calib.measure.bore_tolerances import DEFECT_MERGE_MM
+from boresim.calib.measure.tolerances import DEFECT_MERGE_MM
 
 Array = NDArray[np.float64]
 

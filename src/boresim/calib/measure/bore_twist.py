@@ -14,7 +14,7 @@ from numpy.typing import NDArray
 from boresim.calib import laser as G
 from boresim.calib.laser import tolerances as tol
 from boresim.calib.measure.bore_profile import FrameProfile
-from boresim.calib.measure.bore_tolerances import (
+from boresim.calib.measure.tolerances import (
     EDGE_WINDOW_COLUMNS,
     HELIX_OUTLIER_RAD,
     TWIST_SEARCH_RAD_PER_MM,

@@ -9,9 +9,10 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from boresim.calib.camera.model import CalibrationFlags
+from boresim.calib.camera.observations import Observations
+from boresim.calib.camera.result import Calibration, CalibrationResult
 from boresim.calib.fringe import Correspondence
-from boresim.calib.model import CalibrationFlags
-from boresim.calib.observations import Observations
 from boresim.calib.projector.stereo import (
     Stereo,
     StereoFailure,
@@ -19,7 +20,6 @@ from boresim.calib.projector.stereo import (
     stereo_calibrate_opencv,
 )
 from boresim.calib.projector.transfer import CornerTransfer, projector_observations
-from boresim.calib.result import Calibration, CalibrationResult
 
 
 @dataclass
@@ -90,8 +90,8 @@ def calibrate_projector(
     The result is falsy when the projector calibration or the joint stereo failed; each part
     keeps its own failure reason.
     """
-    from boresim.calib.opencv_ref import calibrate_opencv
-    from boresim.calib.zhang import calibrate_zhang
+    from boresim.calib.camera.opencv_ref import calibrate_opencv
+    from boresim.calib.camera.zhang import calibrate_zhang
 
     flags = flags or CalibrationFlags()
     pflags = projector_flags or flags

@@ -15,8 +15,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from boresim.calib.failure import Failure
-from boresim.calib.model import (
+from boresim.calib.camera.model import (
     CalibrationFlags,
     covariance_from_jacobian,
     intrinsics_vector,
@@ -25,7 +24,8 @@ from boresim.calib.model import (
     project_with_jacobian,
     rms,
 )
-from boresim.calib.observations import Observations
+from boresim.calib.camera.observations import Observations
+from boresim.calib.failure import Failure
 from boresim.camera import CameraModel
 from boresim.transforms import apply, invert, make_T, rodrigues, rotation_angle, rotvec
 
@@ -321,7 +321,7 @@ def stereo_calibrate_opencv(
     """
     import cv2
 
-    from boresim.calib.opencv_ref import opencv_flags
+    from boresim.calib.camera.opencv_ref import opencv_flags
 
     flags = flags or CalibrationFlags()
     objs, qa, qb, ids = [], [], [], []

@@ -24,6 +24,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from boresim.calib.camera.homography import homography_dlt
+from boresim.calib.camera.model import rms
+from boresim.calib.camera.observations import Observations
 from boresim.calib.fringe import Correspondence
 from boresim.calib.fringe.tolerances import (
     HOMOGRAPHY_HALF_WINDOW_PX,
@@ -31,9 +34,6 @@ from boresim.calib.fringe.tolerances import (
     HOMOGRAPHY_MIN_QUADRANT_PIXELS,
     HOMOGRAPHY_OUTLIER_PX,
 )
-from boresim.calib.homography import homography_dlt
-from boresim.calib.model import rms
-from boresim.calib.observations import Observations
 from boresim.camera import CameraModel, undistort_normalized
 
 Array = NDArray[np.float64]
@@ -62,7 +62,8 @@ class CornerTransfer:
 
 def fit_homography(src: Array, dst: Array) -> Array:
     """Least-squares homography ``dst ~ H src`` (3, 3), ``H[2, 2] = 1``: the normalised DLT
-    of :func:`boresim.calib.homography.homography_dlt` (a thin SVD: the window fits are many)."""
+    of :func:`boresim.calib.camera.homography.homography_dlt` (a thin SVD: the window fits
+    are many)."""
     return homography_dlt(src, dst)
 
 

@@ -1,4 +1,4 @@
-"""Geometry of the dot layout (steps 2–4 of :mod:`boresim.calib.dots`): candidate rows of
+"""Geometry of the dot layout (steps 2–4 of :mod:`boresim.calib.laser.dots`): candidate rows of
 collinear, equally spaced dots, PnP poses on undistorted normalised points, and the
 predicted image shapes of the dots."""
 
@@ -10,7 +10,7 @@ import math
 import numpy as np
 from numpy.typing import NDArray
 
-from boresim.calib.tolerances import LINE_TOL_FRACTION, MAX_ROWS, ROW_AREA_RATIO
+from boresim.calib.laser.tolerances import LINE_TOL_FRACTION, MAX_ROWS, ROW_AREA_RATIO
 from boresim.camera import CameraModel, undistort_normalized
 from boresim.transforms import apply, make_T
 

@@ -16,12 +16,12 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from boresim.calib import tolerances as tol
-from boresim.calib.common import assemble, clean_observations, degeneracy, dropped
-from boresim.calib.homography import homography_dlt, normal_spread_deg
-from boresim.calib.model import CalibrationFlags, bundle_adjust, pose_vector
-from boresim.calib.observations import Observations
-from boresim.calib.result import Calibration, CalibrationFailure
+from boresim.calib.camera import tolerances as tol
+from boresim.calib.camera.degeneracy import assemble, clean_observations, degeneracy, dropped
+from boresim.calib.camera.homography import homography_dlt, normal_spread_deg
+from boresim.calib.camera.model import CalibrationFlags, bundle_adjust, pose_vector
+from boresim.calib.camera.observations import Observations
+from boresim.calib.camera.result import Calibration, CalibrationFailure
 from boresim.transforms import make_T
 
 Array = NDArray[np.float64]

@@ -1,6 +1,6 @@
 """The step target's dots found and ordered from one image (:func:`find_step_target_dots`):
 row-assignment hypotheses, the choice among symmetric labellings, the refinement (steps 3–5
-of :mod:`boresim.calib.dots`)."""
+of :mod:`boresim.calib.laser.dots`)."""
 
 from __future__ import annotations
 
@@ -12,8 +12,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from boresim.calib.dots.candidates import DotCandidates, detect_dots, find_dot_candidates
-from boresim.calib.dots.geometry import (
+from boresim.calib.failure import Failure
+from boresim.calib.laser.dots.candidates import DotCandidates, detect_dots, find_dot_candidates
+from boresim.calib.laser.dots.geometry import (
     candidate_rows,
     faces_camera,
     normalised,
@@ -23,8 +24,7 @@ from boresim.calib.dots.geometry import (
     reprojection_rms,
     shape_distance,
 )
-from boresim.calib.failure import Failure
-from boresim.calib.tolerances import (
+from boresim.calib.laser.tolerances import (
     MATCH_TOL_FRACTION,
     MAX_DOT_SIZE_FACTOR,
     MAX_HYPOTHESES,

@@ -42,23 +42,23 @@ approximate camera, nothing about where the dots are. Chain:
 
 The truth is not read here; tests score the result against it.
 
-Modules: :mod:`~boresim.calib.dots.candidates` (step 1 and :func:`detect_dots`),
-:mod:`~boresim.calib.dots.geometry` (rows, poses, dot shapes),
-:mod:`~boresim.calib.dots.layout` (hypotheses, labelling, refinement); the limits named
-above are in :mod:`boresim.calib.tolerances`.
+Modules: :mod:`~boresim.calib.laser.dots.candidates` (step 1 and :func:`detect_dots`),
+:mod:`~boresim.calib.laser.dots.geometry` (rows, poses, dot shapes),
+:mod:`~boresim.calib.laser.dots.layout` (hypotheses, labelling, refinement); the limits named
+above are in :mod:`boresim.calib.laser.tolerances`.
 """
 
 from __future__ import annotations
 
-from boresim.calib.dots.candidates import (
+from boresim.calib.laser.dots.candidates import (
     DotCandidates,
     darkness_fraction,
     detect_dots,
     find_dot_candidates,
 )
-from boresim.calib.dots.geometry import candidate_rows, predicted_dot_cov, shape_distance
-from boresim.calib.dots.layout import DotFailure, DotResult, find_step_target_dots
-from boresim.calib.tolerances import (
+from boresim.calib.laser.dots.geometry import candidate_rows, predicted_dot_cov, shape_distance
+from boresim.calib.laser.dots.layout import DotFailure, DotResult, find_step_target_dots
+from boresim.calib.laser.tolerances import (
     FILL_RATIO_RANGE,
     LINE_TOL_FRACTION,
     MATCH_TOL_FRACTION,

@@ -17,9 +17,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
+from boresim.calib.camera.model import INTRINSIC_NAMES, CalibrationFlags
+from boresim.calib.camera.observations import Observations
 from boresim.calib.failure import Failure
-from boresim.calib.model import INTRINSIC_NAMES, CalibrationFlags
-from boresim.calib.observations import Observations
 from boresim.camera import CameraModel
 
 Array = NDArray[np.float64]
@@ -70,7 +70,7 @@ class CalibrationResult:
     @property
     def params(self) -> dict[str, float]:
         """The ten intrinsics by name."""
-        from boresim.calib.model import intrinsics_vector
+        from boresim.calib.camera.model import intrinsics_vector
 
         return dict(zip(INTRINSIC_NAMES, intrinsics_vector(self.camera).tolist(), strict=True))
 

@@ -13,11 +13,11 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from boresim.calib import tolerances as tol
-from boresim.calib.common import clean_observations, degeneracy, dropped
-from boresim.calib.model import CalibrationFlags, pose_vector, reprojection_residuals, rms
-from boresim.calib.observations import Observations, pose_from_rvec
-from boresim.calib.result import Calibration, CalibrationFailure, CalibrationResult
+from boresim.calib.camera import tolerances as tol
+from boresim.calib.camera.degeneracy import clean_observations, degeneracy, dropped
+from boresim.calib.camera.model import CalibrationFlags, pose_vector, reprojection_residuals, rms
+from boresim.calib.camera.observations import Observations, pose_from_rvec
+from boresim.calib.camera.result import Calibration, CalibrationFailure, CalibrationResult
 from boresim.camera import CameraModel
 
 Array = NDArray[np.float64]

@@ -11,10 +11,10 @@ from collections.abc import Callable
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from boresim.calib.homography import homography_dlt
-from boresim.calib.model import bundle_adjust, intrinsics_vector, pose_matrix, pose_vector
-from boresim.calib.observations import Observations
-from boresim.calib.result import Calibration, CalibrationFailure
+from boresim.calib.camera.homography import homography_dlt
+from boresim.calib.camera.model import bundle_adjust, intrinsics_vector, pose_matrix, pose_vector
+from boresim.calib.camera.observations import Observations
+from boresim.calib.camera.result import Calibration, CalibrationFailure
 from boresim.camera import CameraModel, undistort_normalized
 from boresim.transforms import make_T
 

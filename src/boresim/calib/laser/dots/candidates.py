@@ -1,5 +1,5 @@
 """Dot candidates: dark elliptic blobs surrounded by lit background (step 1 of
-:mod:`boresim.calib.dots`), and the centroid refinement near expected pixels
+:mod:`boresim.calib.laser.dots`), and the centroid refinement near expected pixels
 (:func:`detect_dots`)."""
 
 from __future__ import annotations
@@ -12,7 +12,7 @@ import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 from boresim.calib.laser import tolerances as ltol
-from boresim.calib.tolerances import (
+from boresim.calib.laser.tolerances import (
     FILL_RATIO_RANGE,
     MAX_CANDIDATES,
     MIN_AXIS_RATIO,

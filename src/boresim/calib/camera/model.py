@@ -21,8 +21,8 @@ from typing import Any
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from boresim.calib import tolerances as tol
-from boresim.calib.observations import Observations
+from boresim.calib.camera import tolerances as tol
+from boresim.calib.camera.observations import Observations
 from boresim.camera import CameraModel, distort_jacobian, distort_normalized
 from boresim.transforms import make_T, rodrigues, rotvec
 
@@ -317,7 +317,7 @@ def _levenberg_marquardt(
     (as MINPACK's ``x_scale="jac"``) and Nielsen's damping update.
 
     Stops as MINPACK's ``lmder`` does, with the tolerances of
-    :mod:`boresim.calib.tolerances`: the gradient's largest cosine with the residual,
+    :mod:`boresim.calib.camera.tolerances`: the gradient's largest cosine with the residual,
     ``max_j |g_j| / (√H_jj · ‖r‖)``, below ``gtol``; or both the actual and the predicted
     relative reduction of the cost below ``ftol``; or a step below ``xtol`` relative to
     ``x``. The reduction and step tests also apply to a rejected step, so a run already at

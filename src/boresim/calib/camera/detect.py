@@ -37,7 +37,7 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from boresim.calib import tolerances as tol
+from boresim.calib.camera import tolerances as tol
 from boresim.calib.failure import Failure
 
 Array = NDArray[np.float64]

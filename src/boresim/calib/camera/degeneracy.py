@@ -9,17 +9,17 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from boresim.calib import tolerances as tol
-from boresim.calib.homography import homography_dlt, normal_spread_deg
-from boresim.calib.model import (
+from boresim.calib.camera import tolerances as tol
+from boresim.calib.camera.homography import homography_dlt, normal_spread_deg
+from boresim.calib.camera.model import (
     BundleSolution,
     CalibrationFlags,
     camera_from_vector,
     pose_matrix,
     rms,
 )
-from boresim.calib.observations import Observations
-from boresim.calib.result import CalibrationResult
+from boresim.calib.camera.observations import Observations
+from boresim.calib.camera.result import CalibrationResult
 
 Array = NDArray[np.float64]
 log = logging.getLogger(__name__)

@@ -16,9 +16,9 @@ from typing import Any
 import numpy as np
 from numpy.typing import NDArray
 
-from boresim.calib import tolerances as tol
-from boresim.calib.detect import GuardedDetector, detect_corners
-from boresim.calib.observations import Observations, board_points
+from boresim.calib.camera import tolerances as tol
+from boresim.calib.camera.detect import GuardedDetector, detect_corners
+from boresim.calib.camera.observations import Observations, board_points
 
 Array = NDArray[np.float64]
 log = logging.getLogger(__name__)
