@@ -28,6 +28,7 @@ Robustness measures, each against a measured failure:
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import time
 from collections.abc import Iterator
@@ -289,45 +290,92 @@ def _grid_outliers(c: Array, nx: int, ny: int, limit_px: float) -> NDArray[np.bo
     return np.asarray(res > limit_px)
 
 
+def _detect_worker(conn: Any) -> None:
+    """The worker loop of :class:`GuardedDetector`: ``(image, inner_corners)`` in, a
+    :data:`Detection` out (or the exception it raised); ``None`` or a closed pipe ends it."""
+    while True:
+        try:
+            job = conn.recv()
+        except (EOFError, OSError):
+            return
+        if job is None:
+            return
+        try:
+            conn.send(("ok", detect_corners(*job)))
+        except Exception as err:  # raised again in the caller
+            conn.send(("error", err))
+
+
+def _send_quietly(conn: Any, job: Any) -> None:
+    """Send a job to the worker; a worker killed meanwhile is not an error here."""
+    with contextlib.suppress(BrokenPipeError, EOFError, OSError):
+        conn.send(job)
+
+
 class GuardedDetector:
     """Runs :func:`detect_corners` in a worker process, abandoned after ``timeout_s``.
 
-    Use as a context manager; the worker is started on first use and replaced after a
-    timeout (the stuck one is terminated).
+    Use as a context manager; the worker is started on first use and killed after a
+    timeout (the next call starts a fresh one). One process and one pipe, no pool: a pool's
+    ``terminate`` can hang when it is called while its worker is still starting.
     """
 
     def __init__(self, timeout_s: float = tol.DETECT_TIMEOUT_S) -> None:
         self.timeout_s = float(timeout_s)
-        self._pool: Any = None
+        self._proc: Any = None
+        self._conn: Any = None
 
     def _ensure(self) -> Any:
-        if self._pool is None:
+        if self._proc is None:
             import multiprocessing as mp
 
-            self._pool = mp.get_context("spawn").Pool(1)
-        return self._pool
+            ctx = mp.get_context("spawn")
+            parent, child = ctx.Pipe()
+            proc = ctx.Process(target=_detect_worker, args=(child,), daemon=True)
+            proc.start()
+            child.close()
+            self._proc, self._conn = proc, parent
+        return self._conn
 
     def __call__(self, image: NDArray[Any], inner_corners: tuple[int, int]) -> Detection:
-        import multiprocessing as mp
+        import threading
 
-        pool = self._ensure()
+        conn = self._ensure()
         t0 = time.perf_counter()
-        job = pool.apply_async(detect_corners, (np.asarray(image), tuple(inner_corners)))
-        try:
-            det: Detection = job.get(timeout=self.timeout_s)
+        # the image may not fit in the pipe's buffer: sending blocks until the worker reads,
+        # so it runs beside the wait, not before it
+        job = (np.asarray(image), tuple(inner_corners))
+        threading.Thread(target=_send_quietly, args=(conn, job), daemon=True).start()
+        if conn.poll(self.timeout_s):
+            try:
+                status, value = conn.recv()
+            except (EOFError, OSError):
+                self.close(kill=True)
+                return DetectionFailure(
+                    "the detection worker ended unexpectedly", time_s=time.perf_counter() - t0
+                )
+            if status == "error":
+                raise value
+            det: Detection = value
             return det
-        except mp.TimeoutError:
-            log.warning("corner detection timed out after %.1f s", self.timeout_s)
-            self.close()
-            return DetectionFailure(
-                f"detection timed out after {self.timeout_s:g} s", time_s=time.perf_counter() - t0
-            )
+        log.warning("corner detection timed out after %.1f s", self.timeout_s)
+        self.close(kill=True)
+        return DetectionFailure(
+            f"detection timed out after {self.timeout_s:g} s", time_s=time.perf_counter() - t0
+        )
 
-    def close(self) -> None:
-        if self._pool is not None:
-            self._pool.terminate()
-            self._pool.join()
-            self._pool = None
+    def close(self, kill: bool = False) -> None:
+        """End the worker: asked to stop (or killed when ``kill`` or when it does not)."""
+        if self._proc is None:
+            return
+        if not kill:
+            _send_quietly(self._conn, None)
+            self._proc.join(timeout=5.0)
+        if self._proc.is_alive():
+            self._proc.kill()
+            self._proc.join()
+        self._conn.close()
+        self._proc = self._conn = None
 
     def __enter__(self) -> GuardedDetector:
         return self
