@@ -1,9 +1,10 @@
-"""Camera calibration on rendered images of the seed 1 rig and of seed 2's camera.
+"""Camera calibration on rendered images of the Shao 2018 rig and of trapezoid paper's camera.
 
-Renders the checkerboard frames of ``scenes/seed1_checkerboard.toml`` (JAI CM-140, 15 poses)
-and of ``scenes/seed2_projector_camera.toml`` (Basler, A and kc of seed 2 Eq. 4, 20 poses)
+Renders the checkerboard frames of ``scenes/shao2018_checkerboard.toml`` (JAI CM-140, 15 poses)
+and of ``scenes/trapezoid_projector_camera.toml`` (Basler, A and kc of the trapezoid paper's
+Eq. 4, 20 poses)
 at the scene's realistic sensor noise, detects the corners, calibrates with own Zhang, Tsai
-and OpenCV (seed 1 protocol: 14 poses, check on the 15th), and prints each next to the truth
+and OpenCV (Shao 2018 protocol: 14 poses, check on the 15th), and prints each next to the truth
 and next to the papers' own errors.
 
 Run: ``.venv/bin/python benchmarks/bench_camera_rendered.py [--scale 2] [--out DIR]``.
@@ -20,10 +21,10 @@ from pathlib import Path
 
 REPO = Path(__file__).resolve().parent.parent
 
-# seed 1 Table 1 errors; seed 2 gives no calibration errors, only its toolbox's values.
+# Shao 2018 Table 1 errors; trapezoid paper gives no calibration errors, only its toolbox's values.
 PAPER = {
-    "seed1": {"fx": "0.503%", "fy": "0.572%", "cx": "2.52%", "cy": "0.801%", "rms": "0.085"},
-    "seed2": {"fx": "(A, Eq. 4)", "fy": "", "cx": "", "cy": "", "rms": ""},
+    "shao2018": {"fx": "0.503%", "fy": "0.572%", "cx": "2.52%", "cy": "0.801%", "rms": "0.085"},
+    "trapezoid": {"fx": "(A, Eq. 4)", "fy": "", "cx": "", "cy": "", "rms": ""},
 }
 
 
@@ -41,7 +42,10 @@ def main() -> None:
     from boresim.scene import load_scene, with_image_scale
 
     out = args.out or Path(tempfile.mkdtemp(prefix="bench-camera-"))
-    for key, preset in (("seed1", "seed1_checkerboard"), ("seed2", "seed2_projector_camera")):
+    for key, preset in (
+        ("shao2018", "shao2018_checkerboard"),
+        ("trapezoid", "trapezoid_projector_camera"),
+    ):
         scene = load_scene(REPO / "scenes" / f"{preset}.toml")
         if args.scale > 1:
             scene = with_image_scale(scene, 1.0 / args.scale)

@@ -7,7 +7,7 @@ Prints, in one run:
    next to the sinusoid's (unbiased under blur); a PNG plot of the curve;
 2. N-step sinusoid phase std / CRLB;
 3. decode speed: trapezoid (3 images) vs sinusoid (3 and 4 images), same images size;
-4. projector calibration by both corner transfers (Moreno–Taubin homography, seed 2
+4. projector calibration by both corner transfers (Moreno–Taubin homography, trapezoid paper
    bilinear), own Zhang vs OpenCV, stereo (pose only / joint / cv2.stereoCalibrate), with
    camera and projector reprojection RMS and the magnification that explains their ratio;
 5. reconstructed plane, sphere and cylinder: RMS deviation from the true surface (µm).
@@ -55,8 +55,8 @@ def blur_curve(sigmas: list[float]) -> dict[str, list[float]]:
 
 
 def camera_blur_curve(sigmas: list[float], scale: int) -> dict[str, list[float]]:
-    cam, proj, Tcp = SP.seed2_rig(scale)
-    plane = Plane.from_pose(SP.seed2_board_pose(3))
+    cam, proj, Tcp = SP.trapezoid_rig(scale)
+    plane = Plane.from_pose(SP.trapezoid_board_pose(3))
     specs = [F.PatternSpec("trapezoidal", "x", T), F.PatternSpec("sinusoidal", "x", T, 4)]
     out: dict[str, list[float]] = {"trap": [], "sin4": [], "px_per_period": []}
     for s in sigmas:
@@ -119,7 +119,7 @@ def speed(shape: tuple[int, int], repeats: int = 7) -> dict[str, float]:
 
 
 def calibration(scale: int, n_views: int, corner_sigma: float) -> None:
-    cam, proj, Tcp = SP.seed2_rig(scale)
+    cam, proj, Tcp = SP.trapezoid_rig(scale)
     rng = np.random.default_rng(5)
     X = board_points((8, 6), 15.0)
     specs = [F.PatternSpec("trapezoidal", a, T) for a in "xy"] + [
@@ -127,7 +127,7 @@ def calibration(scale: int, n_views: int, corner_sigma: float) -> None:
     ]
     objs, imgs, ids, corrs = [], [], [], {}
     for i in range(n_views):
-        Tct = SP.seed2_board_pose(i)
+        Tct = SP.trapezoid_board_pose(i)
         syn = SF.synthesize_fringe(
             cam,
             proj,
@@ -157,7 +157,7 @@ def calibration(scale: int, n_views: int, corner_sigma: float) -> None:
     for tm in PJ.TRANSFER_METHODS:
         e = []
         for i, vid in enumerate(ids):
-            Tct = SP.seed2_board_pose(i)
+            Tct = SP.trapezoid_board_pose(i)
             t = PJ.transfer_corners(cam.project(apply(Tct, X)), corrs[vid], tm, camera=cam)
             e.append((t.uv_p - proj.project(apply(invert(Tcp), apply(Tct, X))))[t.ok])
         ee = np.concatenate(e)
@@ -209,18 +209,18 @@ def calibration(scale: int, n_views: int, corner_sigma: float) -> None:
 
 
 def surfaces(scale: int) -> None:
-    cam, proj, Tcp = SP.seed2_rig(scale)
+    cam, proj, Tcp = SP.trapezoid_rig(scale)
     specs = [
         F.PatternSpec(k, a, T, n_steps=4) for k in ("trapezoidal", "sinusoidal") for a in "xy"
     ] + [F.PatternSpec("gray", a, n_bits=10) for a in "xy"]
     surfs = {
-        "plane": Plane.from_pose(SP.seed2_board_pose(3)),
+        "plane": Plane.from_pose(SP.trapezoid_board_pose(3)),
         "sphere R50": Sphere((40.0, 65.0, 420.0), 50.0),
         "cylinder R40": Cylinder((40.0, 65.0, 440.0), (0.0, 1.0, 0.0), 40.0, 60.0),
     }
     print(
-        "\n5. reconstruction (true calibration, sensor of the seed 2 preset: ~8000 e− at white,"
-        " 0.1 DN/e−, read 0.7 DN), RMS deviation from the true surface, µm"
+        "\n5. reconstruction (true calibration, sensor of the trapezoid paper preset:"
+        " ~8000 e− at white, 0.1 DN/e−, read 0.7 DN), RMS deviation from the true surface, µm"
     )
     print(
         f"   {'surface':<14}{'points':>8}{'trap uv':>10}{'trap u':>10}{'sin4 uv':>10}{'sin4 u':>10}"
@@ -244,7 +244,9 @@ def surfaces(scale: int) -> None:
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--scale", type=int, default=4, help="camera downscale of seed 2 (1 = full)")
+    ap.add_argument(
+        "--scale", type=int, default=4, help="camera downscale of trapezoid paper (1 = full)"
+    )
     ap.add_argument("--views", type=int, default=12)
     ap.add_argument("--corner-sigma", type=float, default=0.05)
     import tempfile

@@ -1,6 +1,6 @@
 """Fringe projection on *rendered* images: surfaces and defocus.
 
-Renders, with Mitsuba and the preset's EMVA sensor model, the seed 2 rig at a reduced scale
+Renders, with Mitsuba and the preset's EMVA sensor model, the trapezoid paper rig at a reduced scale
 (``--scale``, intrinsics scaled so that a small pixel covers ``scale²`` full ones) and prints:
 
 1. a plane (board outline), a sphere R50 and a cylinder section R40 — exact analytic Mitsuba
@@ -37,7 +37,7 @@ from boresim.render.fringe import CylinderObject, FringeSource, SphereObject, pa
 from boresim.render.noise import apply_sensor_noise
 from boresim.scene import PatternSet, Pose, Scene, load_scene
 
-PRESET = Path(__file__).resolve().parents[1] / "scenes" / "seed2_projector_camera.toml"
+PRESET = Path(__file__).resolve().parents[1] / "scenes" / "trapezoid_projector_camera.toml"
 T_PERIOD = 32.0
 GRAY_BITS = 10
 #: Object placement (target frame = camera axes, origin here): in the lit field at 430 mm.
@@ -45,7 +45,7 @@ OBJECT_POSE = Pose(rotation_deg=(0.0, 0.0, 0.0), translation_mm=(10.0, 55.0, 430
 
 
 def scaled_scene(scale: int, power_mw: float, spp: int, **camera: Any) -> Scene:
-    """The seed 2 preset with the camera scaled down by ``scale`` and one object pose."""
+    """The trapezoid paper preset with the camera scaled down by ``scale`` and one object pose."""
     sc = load_scene(PRESET)
     c = sc.camera
     w, h = c.image_size
@@ -177,7 +177,8 @@ def surfaces(args: argparse.Namespace, variant: str) -> None:
         ),
     ]
     print(
-        f"1. rendered surfaces, 1/{args.scale} seed 2 camera {cam.image_size}, {args.spp} spp, "
+        f"1. rendered surfaces, 1/{args.scale} trapezoid paper camera {cam.image_size}, "
+        f"{args.spp} spp, "
         f"projector {args.power_mw:g} mW, sensor noise of the preset; trapezoid T = {T_PERIOD:g}"
         f" + top {F.gray_bits_for_period(T_PERIOD, GRAY_BITS)} Gray planes per axis"
     )

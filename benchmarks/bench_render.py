@@ -19,14 +19,14 @@ from typing import Any
 import numpy as np
 
 REPO = Path(__file__).resolve().parent.parent
-SEED1 = REPO / "scenes" / "seed1_checkerboard.toml"
-SEED1_CYL = REPO / "scenes" / "seed1_cylinder.toml"
+SHAO2018 = REPO / "scenes" / "shao2018_checkerboard.toml"
+SHAO2018_CYL = REPO / "scenes" / "shao2018_cylinder.toml"
 
 
-def _seed1_scene():  # type: ignore[no-untyped-def]
+def _shao2018_scene():  # type: ignore[no-untyped-def]
     from boresim.scene import load_scene
 
-    return load_scene(SEED1)
+    return load_scene(SHAO2018)
 
 
 def render_noise(spp: int, variant: str, edge_spp: int | None) -> dict[str, float]:
@@ -36,7 +36,7 @@ def render_noise(spp: int, variant: str, edge_spp: int | None) -> dict[str, floa
     from boresim.render.checkerboard import CheckerboardSource, edge_pixel_mask
     from boresim.render.noise import temporal_noise_dn
 
-    scene = _seed1_scene()
+    scene = _shao2018_scene()
     src = CheckerboardSource(edge_spp=edge_spp)
     spec = src.specs(scene)[0]
     imgs, times = [], []
@@ -82,7 +82,7 @@ print(json.dumps({"variant": sys.argv[2], "s": dt, "samples_per_s": 348 * 260 * 
 def variant_speed(variant: str) -> dict[str, float]:
     env = {**os.environ, "BORESIM_VARIANT": variant}
     r = subprocess.run(
-        [sys.executable, "-c", _CHILD, str(SEED1), variant],
+        [sys.executable, "-c", _CHILD, str(SHAO2018), variant],
         capture_output=True,
         text=True,
         env=env,
@@ -91,14 +91,14 @@ def variant_speed(variant: str) -> dict[str, float]:
     return dict(json.loads(r.stdout.strip().splitlines()[-1]))
 
 
-def seed1_set(variant: str) -> float:
-    """The seed 1 calibration set: the 15 checkerboards and the 20 stripe frames of the
+def shao2018_set(variant: str) -> float:
+    """The Shao 2018 calibration set: the 15 checkerboards and the 20 stripe frames of the
     presets, rendered to datasets (noise, PNG and truth written) as ``boresim render`` does."""
     from boresim.render.pipeline import render_dataset
     from boresim.scene import load_scene
 
     total = 0.0
-    for path in (SEED1, SEED1_CYL):
+    for path in (SHAO2018, SHAO2018_CYL):
         scene = load_scene(path)
         with tempfile.TemporaryDirectory() as d:
             t = time.perf_counter()
@@ -109,19 +109,19 @@ def seed1_set(variant: str) -> float:
             f"  {path.name}: {len(report.rendered)} frames 1392x1040 in {dt:.1f} s "
             f"({dt / len(report.rendered):.2f} s/frame)"
         )
-    print(f"seed 1 calibration set (15 checkerboards + 20 stripes): {total:.1f} s")
+    print(f"Shao 2018 calibration set (15 checkerboards + 20 stripes): {total:.1f} s")
     return total
 
 
 def stripe_noise(variant: str, spp: int, band_spp: int | None, station: int = 5) -> None:
-    """Seconds per 1392×1040 stripe frame of the seed 1 cylinder preset (first pass at
+    """Seconds per 1392×1040 stripe frame of the Shao 2018 cylinder preset (first pass at
     ``spp``, stripe band at ``band_spp``) and render vs sensor noise on the stripe pixels
     (mean photons above 5 % of the frame's peak)."""
     from boresim.render.noise import temporal_noise_dn
     from boresim.render.stripe import StripeSource
     from boresim.scene import load_scene
 
-    scene = load_scene(SEED1_CYL)
+    scene = load_scene(SHAO2018_CYL)
     src = StripeSource(band_spp=band_spp)
     spec = src.specs(scene)[station]
     imgs, times = [], []
@@ -138,7 +138,7 @@ def stripe_noise(variant: str, spp: int, band_spp: int | None, station: int = 5)
     n = temporal_noise_dn(m, s, t_exp)
     rr, nn = float(np.sqrt(np.mean(r[band] ** 2))), float(np.sqrt(np.mean(n[band] ** 2)))
     print(
-        f"stripe 1392x1040 (seed1_cylinder station {station}) {spp} spp + band {band_spp} spp: "
+        f"stripe 1392x1040 (shao2018_cylinder station {station}) {spp} spp + band {band_spp} spp: "
         f"{min(times[1:]):.2f} s/frame (first {times[0]:.2f} s); peak {m.max():.0f} photons "
         f"= {100 * m.max() * s.quantum_efficiency / s.full_well_e:.0f} % of full well; render "
         f"noise on stripe pixels ({int(band.sum())} px) {rr:.3f} DN RMS vs sensor {nn:.3f} DN "
@@ -162,7 +162,7 @@ try:
 except ImportError:  # an older tree without stage profiling
     profile = None
 repo, variant = Path(sys.argv[1]), sys.argv[2]
-cb, cyl = repo / "scenes" / "seed1_checkerboard.toml", repo / "scenes" / "seed1_cylinder.toml"
+cb, cyl = repo / "scenes" / "shao2018_checkerboard.toml", repo / "scenes" / "shao2018_cylinder.toml"
 
 
 class Subset:
@@ -214,14 +214,14 @@ for name, path in (("checkerboard", cb), ("stripe", cyl)):
         w, h = scene.camera.image_size
         out[f"{name}_{w}x{h}_s"] = per_frame
         out[f"{name}_{w}x{h}_stages"] = rec
-for name, path in (("seed1_checkerboards_s", cb), ("seed1_stripes_s", cyl)):
+for name, path in (("shao2018_checkerboards_s", cb), ("shao2018_stripes_s", cyl)):
     out[name] = dataset_time(load_scene(path))[0]
 # calibration last: OpenCV's worker threads slowed the renders that followed them
 from boresim.calib import calibrate_opencv, calibrate_zhang
-from boresim.synth.camera import seed1_setup
+from boresim.synth.camera import shao2018_setup
 from boresim.synth.camera import synthesize
 rng = np.random.default_rng(7)
-s = seed1_setup(rng)
+s = shao2018_setup(rng)
 obs = [synthesize(s.camera, s.object_points, s.T_cam_target, 0.2, rng) for _ in range(10)]
 calibrate_zhang(obs[0]); calibrate_opencv(obs[0])
 def best_ms(fn):
@@ -255,8 +255,8 @@ def measure_tree(tree: Path, variant: str) -> dict[str, Any]:
     return dict(json.loads(r.stdout.strip().splitlines()[-1]))
 
 
-#: The goals: seconds for the seed 1 set, fixed cost per small frame, Zhang / OpenCV time.
-GOAL_SEED1_S = 20.0
+#: The goals: seconds for the Shao 2018 set, fixed cost per small frame, Zhang / OpenCV time.
+GOAL_SHAO2018_S = 20.0
 GOAL_SMALL_FRAME_S = 0.1
 GOAL_ZHANG_RATIO = 2.0
 
@@ -282,14 +282,14 @@ def throughput(variant: str, against: str | None) -> None:
                     capture_output=True,
                 )
     rows: list[tuple[str, float, float | None, str]] = []
-    set_now = now["seed1_checkerboards_s"] + now["seed1_stripes_s"]
-    set_then = then and then["seed1_checkerboards_s"] + then["seed1_stripes_s"]
+    set_now = now["shao2018_checkerboards_s"] + now["shao2018_stripes_s"]
+    set_then = then and then["shao2018_checkerboards_s"] + then["shao2018_stripes_s"]
     rows.append(
         (
-            "seed 1 set: 15 checkerboards + 19 stripes, 1392x1040 (s)",
+            "Shao 2018 set: 15 checkerboards + 19 stripes, 1392x1040 (s)",
             set_now,
             set_then,
-            f"<= {GOAL_SEED1_S:g}",
+            f"<= {GOAL_SHAO2018_S:g}",
         )
     )
     for kind in ("checkerboard", "stripe"):
@@ -315,8 +315,8 @@ def throughput(variant: str, against: str | None) -> None:
         rs = f"{a / b:9.2f}" if b else f"{'-':>9s}"
         print(f"{name:58s} {a:9.3f} {bs} {rs}  {goal}")
     print(
-        f"  seed 1 set now: checkerboards {now['seed1_checkerboards_s']:.1f} s + stripes "
-        f"{now['seed1_stripes_s']:.1f} s; Zhang {now['zhang_ms']:.1f} ms vs OpenCV "
+        f"  Shao 2018 set now: checkerboards {now['shao2018_checkerboards_s']:.1f} s + stripes "
+        f"{now['shao2018_stripes_s']:.1f} s; Zhang {now['zhang_ms']:.1f} ms vs OpenCV "
         f"{now['opencv_ms']:.1f} ms"
     )
     print("  per-frame time by stage (s, mean over the frames; noise and write run in the")
@@ -340,12 +340,12 @@ def main() -> None:
         default=[16],
         help="one-pass checkerboard spp to compare with the two-pass default",
     )
-    ap.add_argument("--quick", action="store_true", help="skip the seed-1 set and stripes")
+    ap.add_argument("--quick", action="store_true", help="skip the Shao 2018 set and stripes")
     ap.add_argument("--no-checkerboard", action="store_true", help="skip the checkerboard noise")
     ap.add_argument(
         "--throughput",
         action="store_true",
-        help="only the throughput table (seed 1 set, frames by size and stage, Zhang/OpenCV)",
+        help="only the throughput table (Shao 2018 set, frames by size and stage, Zhang/OpenCV)",
     )
     ap.add_argument(
         "--against",
@@ -362,7 +362,7 @@ def main() -> None:
     if args.throughput:
         throughput(variant, args.against)
         return
-    preset = _seed1_scene().render.spp
+    preset = _shao2018_scene().render.spp
     runs = [] if args.no_checkerboard else [(preset, EDGE_SPP)] + [(s, None) for s in args.spp]
     for spp, edge_spp in runs:
         r = render_noise(spp, variant, edge_spp)
@@ -386,8 +386,8 @@ def main() -> None:
     if not args.quick:
         from boresim.scene import load_scene
 
-        stripe_noise(variant, load_scene(SEED1_CYL).render.spp, BAND_SPP)
-        seed1_set(variant)
+        stripe_noise(variant, load_scene(SHAO2018_CYL).render.spp, BAND_SPP)
+        shao2018_set(variant)
 
 
 if __name__ == "__main__":

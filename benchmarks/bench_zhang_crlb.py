@@ -1,6 +1,6 @@
 """Zhang 2000 §5.1 Monte Carlo: accuracy vs σ, empirical std vs the Cramér–Rao bound,
 own Zhang vs OpenCV (agreement and speed), Tsai's model bias, and the seed cameras in the
-shape of seed 1 Table 1.
+shape of Shao 2018 Table 1.
 
     .venv/bin/python benchmarks/bench_zhang_crlb.py [--trials 300]
 
@@ -26,7 +26,13 @@ from boresim.calib.camera import (
 from boresim.calib.camera.model import intrinsics_vector
 from boresim.camera import CameraModel
 from boresim.evaluate.camera import evaluate, format_table1
-from boresim.synth.camera import SEED1_TABLE1, seed1_setup, seed2_setup, synthesize, zhang2000_setup
+from boresim.synth.camera import (
+    SHAO2018_TABLE1,
+    shao2018_setup,
+    synthesize,
+    trapezoid_setup,
+    zhang2000_setup,
+)
 
 NAMES = ("fx", "fy", "cx", "cy", "skew")
 
@@ -68,7 +74,7 @@ def sigma_sweep(trials: int) -> None:
 
 def zhang_vs_opencv(trials: int) -> None:
     rng = np.random.default_rng(7)
-    s = seed1_setup(rng)
+    s = shao2018_setup(rng)
     t_own = t_cv = 0.0
     worst = 0.0
     n = max(5, trials // 20)
@@ -84,7 +90,9 @@ def zhang_vs_opencv(trials: int) -> None:
         t_cv += t2 - t1
         d = np.abs(intrinsics_vector(a.camera) - intrinsics_vector(b.camera))[a.free]
         worst = max(worst, float(np.max(d / a.std[a.free])))
-    print(f"== own Zhang vs cv2.calibrateCamera, seed 1 setup (15 views x 70 pts), σ=0.2, {n} runs")
+    print(
+        f"== own Zhang vs cv2.calibrateCamera, Shao 2018 setup (15 views x 70 pts), σ=0.2, {n} runs"
+    )
     print(f"largest |zhang − opencv| / std over all free parameters: {worst:.2e}")
     print(
         f"time per calibration: own {1e3 * t_own / n:.1f} ms, OpenCV {1e3 * t_cv / n:.1f} ms,"
@@ -100,15 +108,15 @@ def tsai_bias() -> None:
         "cx": 666.158,
         "cy": 543.303,
     }
-    print("== Tsai on seed 1 camera, σ=0.1, principal point given")
+    print("== Tsai on Shao 2018 camera, σ=0.1, principal point given")
     for label, dist in (
         ("k1 only", (-0.091, 0, 0, 0, 0)),
         ("k1 + p1=0.002 p2=-0.0015", (-0.091, 0, 0.002, -0.0015, 0)),
-        ("seed 1 (k1, k2)", (-0.091, 0.168, 0, 0, 0)),
+        ("Shao 2018 (k1, k2)", (-0.091, 0.168, 0, 0, 0)),
     ):
         cam = CameraModel.from_params(**base, dist=dist)
         rng = np.random.default_rng(9)
-        s = seed1_setup(rng)
+        s = shao2018_setup(rng)
         obs = synthesize(cam, s.object_points, s.T_cam_target, 0.1, np.random.default_rng(10))
         r = calibrate_tsai(obs, principal_point=(cam.cx, cam.cy))
         assert r
@@ -122,9 +130,9 @@ def tsai_bias() -> None:
 
 
 def seed_tables() -> None:
-    for name, sigma in (("seed1", 0.1), ("seed1", 0.3), ("seed2", 0.2)):
+    for name, sigma in (("shao2018", 0.1), ("shao2018", 0.3), ("trapezoid", 0.2)):
         rng = np.random.default_rng(1000 + int(10 * sigma))
-        s = seed1_setup(rng) if name == "seed1" else seed2_setup(rng, n_views=15)
+        s = shao2018_setup(rng) if name == "shao2018" else trapezoid_setup(rng, n_views=15)
         obs = synthesize(s.camera, s.object_points, s.T_cam_target, sigma, rng)
         print(f"== {name}, σ = {sigma} px, calibrate on 14 poses, check on the 15th")
         for method in ("zhang", "opencv", "tsai"):
@@ -139,7 +147,7 @@ def seed_tables() -> None:
                 print(f"{method}: failed: {res.reason}")
                 continue
             ev = evaluate(s.camera, res, holdout=held, truth_poses=s.T_cam_target[:14])
-            print(format_table1(ev, SEED1_TABLE1 if name == "seed1" else None))
+            print(format_table1(ev, SHAO2018_TABLE1 if name == "shao2018" else None))
 
 
 def main() -> None:

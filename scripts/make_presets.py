@@ -90,10 +90,10 @@ def board_poses(
 
 
 def cylinder_stations(part: CalibrationCylinder, probe: Probe) -> list[ProbePose]:
-    """Probe stations that put the stripe where seed 1's relative method needs it.
+    """Probe stations that put the stripe where Shao 2018's relative method needs it.
 
     The sheet meets the nominal bore (radius R) at z_s = z_probe + laser_mirror.z − R (45°
-    exit, seed 1 Fig. 1) and, in a groove of depth d, the floor at z_s − d: a ring groove
+    exit, Shao 2018 Fig. 1) and, in a groove of depth d, the floor at z_s − d: a ring groove
     [g0, g0 + w] shows its floor for z_s in [g0 + d, g0 + w] (the groove wall shadows the
     rest), so each groove gets a station at the middle of that window. Stepped (axial)
     sections get a station at their middle at rolls −8°, 0°, +8° (the steps cross the image
@@ -121,12 +121,12 @@ def cylinder_stations(part: CalibrationCylinder, probe: Probe) -> list[ProbePose
 
 def main() -> None:
     rng = np.random.default_rng(20181008)
-    cam = Camera()  # JAI CM-140, seed 1 Table 1 reference column
+    cam = Camera()  # JAI CM-140, Shao 2018 Table 1 reference column
     board = Checkerboard(squares=(11, 8), square_mm=4.0, border_mm=4.0)
     save_scene(
         Scene(
-            name="seed1_checkerboard",
-            description="Seed 1 §4: 15 board poses (calibrate on 14, check on the 15th) for "
+            name="shao2018_checkerboard",
+            description="Shao 2018 §4: 15 board poses (calibrate on 14, check on the 15th) for "
             "the JAI CM-140 camera; a small 11x8-square board of 4 mm squares at 85-110 mm.",
             seed=1,
             camera=cam,
@@ -137,17 +137,17 @@ def main() -> None:
             # first pass; pixels on board edges get a second pass (CheckerboardSource.edge_spp)
             render=RenderSettings(spp=CHECKER_SPP),
         ),
-        OUT / "seed1_checkerboard.toml",
+        OUT / "shao2018_checkerboard.toml",
     )
     save_scene(
         Scene(
-            name="seed1_cylinder",
-            description="Seed 1 rig: mirror probe (45° camera mirror, 22.5° laser mirror, "
-            "seed 1 Fig. 1) with a 250 mW laser in the stepped-groove calibration cylinder.",
+            name="shao2018_cylinder",
+            description="Shao 2018 rig: mirror probe (45° camera mirror, 22.5° laser mirror, "
+            "Shao 2018 Fig. 1) with a 250 mW laser in the stepped-groove calibration cylinder.",
             seed=1,
             part=CalibrationCylinder(),
             probe=Probe(),
-            # 250 mW over a 90° fan (seed 1): f/11 and 35 µs put the stripe peak at ≈ 63 % of
+            # 250 mW over a 90° fan (Shao 2018): f/11 and 35 µs put the stripe peak at ≈ 63 % of
             # full well (10 ms at f/8 would be ≈ 1.6e7 photons, 350x full well)
             camera=cam.model_copy(update={"f_number": 11.0, "exposure_s": 35e-6}),
             laser=Laser(power_mw=250.0),
@@ -155,7 +155,7 @@ def main() -> None:
             # first pass; the stripe band gets a second pass (StripeSource.band_spp)
             render=RenderSettings(spp=STRIPE_SPP),
         ),
-        OUT / "seed1_cylinder.toml",
+        OUT / "shao2018_cylinder.toml",
     )
     save_scene(
         Scene(
@@ -202,7 +202,7 @@ def main() -> None:
         OUT / "rifled_bore_scan.toml",
     )
     cam2 = Camera(
-        name="Basler acA1300-30gm + Computar M1614-MP (seed 2 Eq. 4)",
+        name="Basler acA1300-30gm + Computar M1614-MP (trapezoid paper Eq. 4)",
         image_size=(1296, 966),
         fx_px=1953.98628,
         fy_px=1975.60256,
@@ -222,8 +222,8 @@ def main() -> None:
     board2 = Checkerboard(squares=(9, 7), square_mm=15.0, border_mm=10.0, thickness_mm=5.0)
     save_scene(
         Scene(
-            name="seed2_projector_camera",
-            description="Seed 2 rig: Basler camera (A and kc of seed 2 Eq. 4) and a DMD "
+            name="trapezoid_projector_camera",
+            description="Trapezoid paper rig: Basler camera (A and kc of trapezoid paper Eq. 4) and a DMD "
             "projector, 120 mm baseline; 20 board poses; trapezoidal three-step patterns per "
             "axis (six in all), sinusoidal 4-step and Gray code for comparison.",
             seed=3,
@@ -245,7 +245,7 @@ def main() -> None:
             lighting=Lighting(radiance_w_m2_sr=5.0, wavelength_nm=550.0),
             trajectory=Trajectory(target_poses=board_poses(20, cam2, board2, (380, 450), 20, rng)),
         ),
-        OUT / "seed2_projector_camera.toml",
+        OUT / "trapezoid_projector_camera.toml",
     )
 
 

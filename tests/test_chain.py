@@ -1,4 +1,4 @@
-"""The calibration chain as a user runs it, on rendered seed 1 datasets (half size), and the
+"""The calibration chain as a user runs it, on rendered Shao 2018 datasets (half size), and the
 wall between what a rig records and the truth:
 
 - every command gives byte-identical results with ``truth/`` deleted;
@@ -35,7 +35,11 @@ CAMERA = {
     "camera.cy_px": 271.4015789,
 }
 DIST_K1 = -0.0910234567
-DATASETS = (("seed1_checkerboard", "cb"), ("seed1_lightplane", "lp"), ("seed1_cylinder", "cyl"))
+DATASETS = (
+    ("shao2018_checkerboard", "cb"),
+    ("shao2018_lightplane", "lp"),
+    ("shao2018_cylinder", "cyl"),
+)
 
 
 def rig_scene(name: str, ideal: bool) -> Scene:

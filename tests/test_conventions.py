@@ -147,7 +147,7 @@ def test_project_unproject_round_trip(x, y, z) -> None:  # type: ignore[no-untyp
 
 
 def test_undistort_handles_strong_distortion() -> None:
-    # Seed 2's lens (kc of Eq. 4) over its image: Newton converges to 1e-12.
+    # Trapezoid paper's lens (kc of Eq. 4) over its image: Newton converges to 1e-12.
     dist = np.array([-0.44429, 0.48021, 0.00267, 0.00165, 0.0])
     g = np.stack(np.meshgrid(np.linspace(-0.45, 0.45, 31), np.linspace(-0.42, 0.42, 31)), -1)
     xy = g.reshape(-1, 2)

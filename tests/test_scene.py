@@ -38,10 +38,10 @@ PRESETS = sorted(SCENES.glob("*.toml"))
 def test_there_are_the_four_presets() -> None:
     names = {p.stem for p in PRESETS}
     assert {
-        "seed1_cylinder",
-        "seed1_checkerboard",
+        "shao2018_cylinder",
+        "shao2018_checkerboard",
         "rifled_bore_scan",
-        "seed2_projector_camera",
+        "trapezoid_projector_camera",
     } <= names
 
 
@@ -56,15 +56,15 @@ def test_preset_loads_and_round_trips(path: Path, tmp_path: Path) -> None:
     assert scene_hash(load_scene(out)) == scene_hash(scene)
 
 
-def test_seed1_presets_match_the_papers() -> None:
-    cb = load_scene(SCENES / "seed1_checkerboard.toml")
+def test_shao2018_presets_match_the_papers() -> None:
+    cb = load_scene(SCENES / "shao2018_checkerboard.toml")
     assert cb.camera.image_size == (1392, 1040)
-    assert (cb.camera.fx_px, cb.camera.fy_px) == (1970.478, 1973.910)  # seed 1 Table 1
-    assert len(cb.trajectory.target_poses) == 15  # seed 1 §4: 15 positions
-    s2 = load_scene(SCENES / "seed2_projector_camera.toml")
-    assert s2.camera.dist == (-0.44429, 0.48021, 0.00267, 0.00165, 0.0)  # seed 2 kc
-    assert (s2.camera.fx_px, s2.camera.cy_px) == (1953.98628, 143.97243)  # seed 2 Eq. 4
-    cyl = load_scene(SCENES / "seed1_cylinder.toml")
+    assert (cb.camera.fx_px, cb.camera.fy_px) == (1970.478, 1973.910)  # Shao 2018 Table 1
+    assert len(cb.trajectory.target_poses) == 15  # Shao 2018 §4: 15 positions
+    s2 = load_scene(SCENES / "trapezoid_projector_camera.toml")
+    assert s2.camera.dist == (-0.44429, 0.48021, 0.00267, 0.00165, 0.0)  # trapezoid paper kc
+    assert (s2.camera.fx_px, s2.camera.cy_px) == (1953.98628, 143.97243)  # trapezoid paper Eq. 4
+    cyl = load_scene(SCENES / "shao2018_cylinder.toml")
     assert cyl.probe is not None and cyl.laser is not None
     assert (cyl.probe.camera_mirror.angle_deg, cyl.probe.laser_mirror.angle_deg) == (45.0, 22.5)
     assert cyl.laser.power_mw == 250.0
@@ -126,7 +126,7 @@ def test_round_trip_is_lossless(scene: Scene) -> None:
 @settings(max_examples=30, deadline=None)
 @given(st.floats(min_value=1.0, max_value=5000.0, allow_nan=False))
 def test_override_sets_the_field(fx: float) -> None:
-    base = scene_to_dict(load_scene(SCENES / "seed1_checkerboard.toml"))
+    base = scene_to_dict(load_scene(SCENES / "shao2018_checkerboard.toml"))
     d = apply_overrides(base, [f"camera.fx_px={fx!r}"])
     assert scene_from_dict(d).camera.fx_px == fx
     assert base["camera"]["fx_px"] == 1970.478  # the input is not modified
@@ -134,7 +134,7 @@ def test_override_sets_the_field(fx: float) -> None:
 
 def test_overrides_reach_lists_and_create_tables() -> None:
     s = load_scene(
-        SCENES / "seed1_cylinder.toml",
+        SCENES / "shao2018_cylinder.toml",
         [
             "part.sections.2.depth_mm=1.5",
             "laser.power_mw=100",
@@ -147,9 +147,9 @@ def test_overrides_reach_lists_and_create_tables() -> None:
     assert s.laser is not None and s.laser.power_mw == 100
     assert s.camera.name == "Basler" and s.camera.dist[0] == 0.1
     # A value that parses as a TOML number or boolean is still text for a text field.
-    s = load_scene(SCENES / "seed1_cylinder.toml", ["camera.name=2024", "description=true"])
+    s = load_scene(SCENES / "shao2018_cylinder.toml", ["camera.name=2024", "description=true"])
     assert (s.camera.name, s.description) == ("2024", "true")
-    s = load_scene(SCENES / "seed1_checkerboard.toml", ["laser.power_mw=5"])
+    s = load_scene(SCENES / "shao2018_checkerboard.toml", ["laser.power_mw=5"])
     assert s.laser is not None and s.laser.wavelength_nm == Laser().wavelength_nm
 
 
@@ -207,7 +207,7 @@ def test_bad_input_names_the_field(what: str, spec: str | list[str], path: str) 
         if isinstance(spec, str):
             loads_toml(spec)
         else:
-            load_scene(SCENES / "seed1_cylinder.toml", spec)
+            load_scene(SCENES / "shao2018_cylinder.toml", spec)
     paths = [p for p, _, _ in info.value.problems]
     assert path in paths, (what, str(info.value))
     assert all(reason for _, _, reason in info.value.problems)
@@ -261,9 +261,9 @@ def test_errors_from_files() -> None:
     with pytest.raises(SceneError, match="No such file"):
         load_scene("/nonexistent/scene.toml")
     with pytest.raises(SceneError, match=r"path\.to\.field=value"):
-        load_scene(SCENES / "seed1_cylinder.toml", ["camera.fx_px"])
+        load_scene(SCENES / "shao2018_cylinder.toml", ["camera.fx_px"])
     with pytest.raises(SceneError, match="no item 9"):
-        load_scene(SCENES / "seed1_cylinder.toml", ["part.sections.9.depth_mm=1"])
+        load_scene(SCENES / "shao2018_cylinder.toml", ["part.sections.9.depth_mm=1"])
 
 
 def _cli(*args: str) -> subprocess.CompletedProcess[str]:
@@ -277,14 +277,14 @@ def _cli(*args: str) -> subprocess.CompletedProcess[str]:
 
 
 def test_cli_bad_scene_exits_2_with_the_field_and_no_traceback() -> None:
-    r = _cli("scene", "scenes/seed1_cylinder.toml", "--set", "part.sections.0.n_steps=0")
+    r = _cli("scene", "scenes/shao2018_cylinder.toml", "--set", "part.sections.0.n_steps=0")
     assert r.returncode == 2
     assert "part.sections.0.n_steps = 0" in r.stderr
     assert "Traceback" not in r.stderr
 
 
 def test_cli_scene_prints_resolved_overridden_scene() -> None:
-    r = _cli("scene", "scenes/seed1_checkerboard.toml", "--json", "--set", "camera.fx_px=1960")
+    r = _cli("scene", "scenes/shao2018_checkerboard.toml", "--json", "--set", "camera.fx_px=1960")
     assert r.returncode == 0, r.stderr
     assert json.loads(r.stdout)["camera"]["fx_px"] == 1960
 
@@ -311,7 +311,7 @@ def test_with_image_scale_keeps_rays_on_scaled_pixels() -> None:
 
     from boresim.scene import with_image_scale
 
-    scene = load_scene(SCENES / "seed2_projector_camera.toml")
+    scene = load_scene(SCENES / "trapezoid_projector_camera.toml")
     small = with_image_scale(scene, 0.25)
     assert small.camera.image_size == (324, 242)
     p = np.array([[10.0, -20.0, 400.0], [-60.0, 45.0, 380.0]])
@@ -341,7 +341,7 @@ NON_FINITE = [
 def test_non_finite_values_are_refused_naming_the_field(override: str) -> None:
     field = override.partition("=")[0]
     with pytest.raises(SceneError, match="finite number") as err:
-        load_scene(SCENES / "seed1_cylinder.toml", [override])
+        load_scene(SCENES / "shao2018_cylinder.toml", [override])
     assert field in str(err.value)
 
 

@@ -27,7 +27,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "measure": ("measure", "measure grooves and wear from stripe images"),
     "reconstruct": ("reconstruct", "reconstruct a point cloud from fringe images"),
     "score": ("score", "score a calibration or measurement result against a dataset's truth"),
-    "demo": ("demo", "the end-to-end seed 1 pipeline with a report against ground truth"),
+    "demo": ("demo", "the end-to-end Shao 2018 pipeline with a report against ground truth"),
     "sweep": ("sweep", "run a parameter sweep: Parquet table, plots and a report"),
     "bench": ("bench", "the regression benchmarks against benchmarks/baselines"),
 }

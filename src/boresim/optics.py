@@ -3,7 +3,7 @@ docs/rendering.md): mirror frames, light-sheet planes, probe views and ray traci
 the CAD (:mod:`boresim.geometry`), the renderer (:mod:`boresim.render`) and the
 measurement (:mod:`boresim.calib.laser`).
 
-The probe (seed 1 Fig. 1) has two flat elliptical mirrors. Mitsuba cannot sample the path
+The probe (Shao 2018 Fig. 1) has two flat elliptical mirrors. Mitsuba cannot sample the path
 laser → mirror → diffuse wall → mirror → pinhole (two delta ends and specular links), so the
 renderer *unfolds* the mirrors by the method of images: the camera is reflected across the
 camera mirror and the laser across the laser mirror, and the wall is rendered directly from
@@ -28,7 +28,7 @@ Frames (docs/conventions.md):
   The sheet is the plane ``y_laser = 0`` before reflection. ``laser_virtual`` is its image
   across the laser mirror.
 
-Mirrors (:func:`mirror_frame`): both centred on the axis and facing +x (seed 1 Fig. 1).
+Mirrors (:func:`mirror_frame`): both centred on the axis and facing +x (Shao 2018 Fig. 1).
 
 - Camera mirror (plane at ``a`` to the axis): reflecting normal ``n = (cos a, 0, −sin a)``.
   A camera ray travelling +z leaves along ``(sin 2a, 0, cos 2a)``: +x for a = 45°.
@@ -202,12 +202,12 @@ class MirrorGeom:
 
 
 def camera_mirror(probe: Probe) -> MirrorGeom:
-    """The camera mirror (45° in seed 1) in the probe frame."""
+    """The camera mirror (45° in Shao 2018) in the probe frame."""
     return MirrorGeom.from_mirror(probe.camera_mirror, "camera")
 
 
 def laser_mirror(probe: Probe) -> MirrorGeom:
-    """The laser mirror (22.5° in seed 1) in the probe frame."""
+    """The laser mirror (22.5° in Shao 2018) in the probe frame."""
     return MirrorGeom.from_mirror(probe.laser_mirror, "laser")
 
 
@@ -537,7 +537,7 @@ def probe_view_nominal(
     laser_mirror_z_mm: float = 80.0,
     sheet_rotation_rad: float = 0.0,
 ) -> ProbeView:
-    """The seed 1 probe unfolded (the renderer's conventions, above).
+    """The Shao 2018 probe unfolded (the renderer's conventions, above).
 
     Virtual camera at ``(−z_cm, 0, z_cm)`` (the camera at the probe origin reflected in the
     45° mirror at ``z_cm``) looking along +x: x_cam = −y_bore, y_cam = +z_bore (image rows

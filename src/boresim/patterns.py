@@ -8,7 +8,7 @@ Coordinates. ``x`` is a DMD coordinate in projector pixels, (0, 0) = centre of t
 pixel: ``u_p`` for patterns along axis ``x`` (varying across columns), ``v_p`` for axis ``y``.
 Patterns are functions of the continuous ``x`` with values in [0, 1]:
 
-- trapezoidal (seed 2; Huang, Zhang & Chiang 2005, Opt. Eng. 44(12) 123601): three patterns
+- trapezoidal (trapezoid paper; Huang, Zhang & Chiang 2005, Opt. Eng. 44(12) 123601): three patterns
   per axis shifted by T/3, ``I_k(x) = trap(frac((x − kT/3)/T))`` with ``trap`` = 1 on
   [0, 1/6) ∪ [5/6, 1), falling on [1/6, 1/3), 0 on [1/3, 2/3), rising on [2/3, 5/6);
 - sinusoidal N-step: ``I_k = ½ + ½·cos(2πx/T − 2πk/N)``, k = 0..N−1, so
@@ -36,7 +36,7 @@ BLUR_GRID_PX = 0.05
 
 
 def trapezoid(x: ArrayLike, period_px: float, shift: int) -> Array:
-    """Seed 2 trapezoidal pattern number ``shift`` ∈ {0, 1, 2} at DMD coordinate ``x``."""
+    """Trapezoid paper trapezoidal pattern number ``shift`` ∈ {0, 1, 2} at DMD coordinate ``x``."""
     f = np.mod((np.asarray(x, dtype=np.float64) - shift * period_px / 3.0) / period_px, 1.0)
     return np.asarray(np.clip(np.maximum(2.0 - 6.0 * f, 6.0 * f - 4.0), 0.0, 1.0))
 

@@ -1,4 +1,4 @@
-"""The main job: ``boresim demo --fast`` runs the whole chain on the realistic seed 1 rig and
+"""The main job: ``boresim demo --fast`` runs the whole chain on the realistic Shao 2018 rig and
 reports every section with figures, none failed."""
 
 from __future__ import annotations

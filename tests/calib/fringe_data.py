@@ -18,7 +18,7 @@ from boresim.transforms import apply, euler_xyz_deg, rotvec
 
 from .conftest import draw_checkerboard, make_writer
 
-CAM, PROJ, T_CP = SP.seed2_rig(4)
+CAM, PROJ, T_CP = SP.trapezoid_rig(4)
 BOARD = (8, 6)
 SQUARE = 15.0
 SETS = [
@@ -54,7 +54,7 @@ def write_fringe_dataset(root: Path, n_poses: int, rng: np.random.Generator) -> 
     w = make_writer(root, CAM, {"bit_depth": 12}, scene, rig)
     X = board_points(BOARD, SQUARE)
     for i in range(n_poses):
-        T = SP.seed2_board_pose(i)
+        T = SP.trapezoid_board_pose(i)
         q = CAM.project(apply(T, X))
         img = draw_checkerboard(CAM, T, BOARD, SQUARE, ss=4)
         dn = np.clip(np.round(40 + 3000 * img + 4 * rng.standard_normal(img.shape)), 0, 4095)

@@ -1,6 +1,6 @@
 """Step-target dots found and ordered from the image alone (:mod:`boresim.calib.laser.dots`).
 
-Frames: ``scenes/seed1_lightplane.toml`` (9 poses) at 1/4 scale (348×260, dots ≈ 3 px in
+Frames: ``scenes/shao2018_lightplane.toml`` (9 poses) at 1/4 scale (348×260, dots ≈ 3 px in
 radius), rendered in memory by the step-target frame source with the pipeline's per-frame
 seeds and sensor model (≈ 2.5 s; no dataset on disk). The truth pixels score the detector;
 the detector never sees them. Tolerances:
@@ -32,7 +32,7 @@ from boresim.calib.laser import dots as D
 from boresim.calib.laser.dots import detect_dots
 from boresim.camera import CameraModel
 
-PRESET = Path(__file__).resolve().parents[2] / "scenes" / "seed1_lightplane.toml"
+PRESET = Path(__file__).resolve().parents[2] / "scenes" / "shao2018_lightplane.toml"
 SCALE = 0.25
 #: Sensor read noise (DN) of the preset: 10 e⁻ at 0.064 DN/e⁻ (the dark-background floor).
 READ_NOISE_DN = 0.64

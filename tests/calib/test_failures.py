@@ -14,12 +14,12 @@ from boresim.calib.camera import (
     calibrate_zhang,
 )
 from boresim.calib.camera.observations import board_points, pose_from_rvec
-from boresim.synth.camera import SEED1_CAMERA, seed1_setup, synthesize
+from boresim.synth.camera import SHAO2018_CAMERA, shao2018_setup, synthesize
 
 
 def _obs(n_views: int, sigma: float = 0.1) -> Observations:
     rng = np.random.default_rng(1)
-    s = seed1_setup(rng)
+    s = shao2018_setup(rng)
     return synthesize(s.camera, s.object_points, s.T_cam_target[:n_views], sigma, rng)
 
 
@@ -35,7 +35,7 @@ def test_parallel_planes_are_degenerate() -> None:
     poses = [
         pose_from_rvec([0.3, 0.2, 0.0], [-15 + 5 * k, -10 + 3 * k, 90 + 5 * k]) for k in range(6)
     ]
-    obs = synthesize(SEED1_CAMERA, X, poses, 0.1, np.random.default_rng(2))
+    obs = synthesize(SHAO2018_CAMERA, X, poses, 0.1, np.random.default_rng(2))
     r = calibrate_zhang(obs)
     assert not r and "parallel" in r.reason
 
@@ -86,7 +86,11 @@ def test_garbage_does_not_raise() -> None:
 def test_tsai_fronto_parallel_board() -> None:
     X = board_points((10, 7), 4.0)
     obs = synthesize(
-        SEED1_CAMERA, X, [pose_from_rvec([0, 0, 0], [-18, -12, 100])], 0.0, np.random.default_rng(4)
+        SHAO2018_CAMERA,
+        X,
+        [pose_from_rvec([0, 0, 0], [-18, -12, 100])],
+        0.0,
+        np.random.default_rng(4),
     )
     r = calibrate_tsai(obs)
     # an exactly fronto-parallel plane leaves f and tz inseparable (Tsai 1987 §III): the
@@ -101,7 +105,7 @@ def test_tsai_fronto_parallel_board() -> None:
             pose_from_rvec([a, 0, 0], [-18, -12, 100]),
             pose_from_rvec([0, -0.5 * a, 0], [-18, -12, 105]),
         ]
-        obs = synthesize(SEED1_CAMERA, X, poses, 0.0, np.random.default_rng(4))
+        obs = synthesize(SHAO2018_CAMERA, X, poses, 0.0, np.random.default_rng(4))
         r = calibrate_tsai(obs)
         assert bool(r) is not refused, (deg, getattr(r, "reason", ""))
         if refused:

@@ -111,21 +111,21 @@ def test_sinusoid_attains_crlb(n_steps: int) -> None:
 
 # --------------------------------------------------------------------------- 2-D rig
 
-CAM, PROJ, T_CP = SP.seed2_rig(4)
+CAM, PROJ, T_CP = SP.trapezoid_rig(4)
 SPECS = [
     F.PatternSpec("trapezoidal", "x", T),
     F.PatternSpec("trapezoidal", "y", T),
     F.PatternSpec("gray", "x", n_bits=10),
     F.PatternSpec("gray", "y", n_bits=10),
 ]
-#: the preset's sensor (scenes/seed2_projector_camera.toml): 0.1 DN/e−, 7 e− read noise,
+#: the preset's sensor (scenes/trapezoid_projector_camera.toml): 0.1 DN/e−, 7 e− read noise,
 #: ~8000 e− at white
 SENSOR = {"signal_dn": 800.0, "offset_dn": 20.0, "noise_dn": 0.7, "gain_dn_per_e": 0.1}
 
 
 @pytest.fixture(scope="module")
 def board_fringe() -> SF.SyntheticFringe:
-    T_ct = SP.seed2_board_pose(0)
+    T_ct = SP.trapezoid_board_pose(0)
     return SF.synthesize_fringe(
         CAM,
         PROJ,
@@ -180,7 +180,7 @@ def test_temporal_unwrapping() -> None:
         CAM,
         PROJ,
         T_CP,
-        Plane.from_pose(SP.seed2_board_pose(1)),
+        Plane.from_pose(SP.trapezoid_board_pose(1)),
         specs,
         np.random.default_rng(1),
         **SENSOR,
@@ -192,13 +192,13 @@ def test_temporal_unwrapping() -> None:
 
 
 def test_single_period_six_patterns() -> None:
-    """Seed 2's six patterns: one trapezoid period across the DMD needs no unwrapping."""
+    """Trapezoid paper's six patterns: one trapezoid period across the DMD needs no unwrapping."""
     specs = [F.PatternSpec("trapezoidal", "x", 1100.0), F.PatternSpec("trapezoidal", "y", 800.0)]
     syn = SF.synthesize_fringe(
         CAM,
         PROJ,
         T_CP,
-        Plane.from_pose(SP.seed2_board_pose(1)),
+        Plane.from_pose(SP.trapezoid_board_pose(1)),
         specs,
         np.random.default_rng(2),
         **SENSOR,
@@ -216,7 +216,7 @@ def test_ambiguous_period_is_a_failure() -> None:
         CAM,
         PROJ,
         T_CP,
-        Plane.from_pose(SP.seed2_board_pose(1)),
+        Plane.from_pose(SP.trapezoid_board_pose(1)),
         SPECS[:2],
         np.random.default_rng(2),
         **SENSOR,

@@ -1,6 +1,6 @@
-"""Groove depth, wear and mirror tilt from stripe displacement (seed 1 §4.3; docs/anchors.md).
+"""Groove depth, wear and mirror tilt from stripe displacement (Shao 2018 §4.3; docs/anchors.md).
 
-Synthetic probe (render's conventions): the seed 1 camera sees a 100 mm bore radially through
+Synthetic probe (render's conventions): the Shao 2018 camera sees a 100 mm bore radially through
 the 45° mirror (unfolded distance Z = 80 mm); the sheet leaves the laser mirror at 45°. Stripe
 positions come from the exact intersection of the sheet with the wall ``r = R + depth(z, θ)``
 (:func:`synthetic_probe_stripe`), plus per-column noise σ_v = 0.05 px (Steger at A/σ ≈ 30).

@@ -1,6 +1,6 @@
-"""Light-plane calibration by cross ratio on the step target (seed 1 §3.3 Eq. 5, Table 2).
+"""Light-plane calibration by cross ratio on the step target (Shao 2018 §3.3 Eq. 5, Table 2).
 
-Synthetic: the seed 1 camera (JAI CM-140 intrinsics of Table 1, with distortion) sees the
+Synthetic: the Shao 2018 camera (JAI CM-140 intrinsics of Table 1, with distortion) sees the
 3-step target (4 points at 4 mm per row, :mod:`boresim.geometry.targets` layout) at about
 200 mm in 14 poses; a light plane at 30° to the optical axis crosses every row near its
 middle. Feature points and stripe centres get iid Gaussian noise from a seeded generator;
@@ -198,7 +198,7 @@ def test_plane_error_with_feature_noise() -> None:
 
 
 def test_table2_distances() -> None:
-    """Seed 1 Table 2 in shape: 4 feature points of a row lying in the light plane."""
+    """Shao 2018 Table 2 in shape: 4 feature points of a row lying in the light plane."""
     rng = np.random.default_rng(6)
     views, _ = synthesize_step_views(
         CAM,
@@ -220,8 +220,8 @@ def test_table2_distances() -> None:
     assert np.max(np.abs(PLANE.distance(X))) < 1e-9
     q = CAM.project(X) + 0.1 * rng.standard_normal((4, 2))
     d = LP.table2_distances(CAM, res.plane, q)
-    assert list(d) == list(LP.SEED1_TABLE2_MM)
-    for name, (standard, paper) in LP.SEED1_TABLE2_MM.items():
+    assert list(d) == list(LP.SHAO2018_TABLE2_MM)
+    for name, (standard, paper) in LP.SHAO2018_TABLE2_MM.items():
         assert abs(d[name] - standard) < 0.06, name  # paper: 0.037–0.125 mm
         assert abs(paper - standard) < 0.13
 

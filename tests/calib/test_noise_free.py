@@ -16,9 +16,9 @@ from boresim.calib.camera.observations import board_points
 from boresim.camera import CameraModel
 from boresim.synth.camera import (
     random_board_poses,
-    seed1_setup,
-    seed2_setup,
+    shao2018_setup,
     synthesize,
+    trapezoid_setup,
     zhang2000_setup,
 )
 from boresim.transforms import rotation_angle
@@ -33,11 +33,11 @@ def _rel_err(cam: CameraModel, truth: CameraModel) -> np.ndarray:
     return np.abs(p - t) / scale
 
 
-@pytest.mark.parametrize("preset", ["seed1", "seed2"])
+@pytest.mark.parametrize("preset", ["shao2018", "trapezoid"])
 @pytest.mark.parametrize("method", ["zhang", "opencv"])
 def test_zhang_and_opencv_recover_truth(preset: str, method: str) -> None:
     rng = np.random.default_rng(11)
-    s = seed1_setup(rng) if preset == "seed1" else seed2_setup(rng)
+    s = shao2018_setup(rng) if preset == "shao2018" else trapezoid_setup(rng)
     obs = synthesize(s.camera, s.object_points, s.T_cam_target, 0.0, rng)
     fn = calibrate_zhang if method == "zhang" else calibrate_opencv
     r = fn(obs, CalibrationFlags())

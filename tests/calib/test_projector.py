@@ -1,7 +1,7 @@
 """Projector calibration, stereo and triangulation against exact synthetic truth.
 
-Set-up: the seed 2 camera at 1/4 scale, a 1024×768 DMD, eight board poses of the
-seed 2 preset; fringe images of the board (printed squares modulate the albedo) with the
+Set-up: the trapezoid paper camera at 1/4 scale, a 1024×768 DMD, eight board poses of the
+trapezoid paper preset; fringe images of the board (printed squares modulate the albedo) with the
 preset's sensor noise, decoded by trapezoid + Gray code.
 """
 
@@ -24,7 +24,7 @@ from boresim.synth import fringe as SF
 from boresim.synth import projector as SP
 from boresim.transforms import apply, invert
 
-CAM, PROJ, T_CP = SP.seed2_rig(4)
+CAM, PROJ, T_CP = SP.trapezoid_rig(4)
 BOARD = (8, 6)
 SQUARE = 15.0
 N_VIEWS = 8
@@ -54,7 +54,7 @@ def _views(noise: bool, seed: int) -> Views:
     corrs: dict[str, F.Correspondence] = {}
     sensor = SENSOR if noise else {**SENSOR, "noise_dn": 0.0, "gain_dn_per_e": 0.0}
     for i in range(N_VIEWS):
-        T = SP.seed2_board_pose(i)
+        T = SP.trapezoid_board_pose(i)
         syn = SF.synthesize_fringe(
             CAM,
             PROJ,
@@ -96,7 +96,7 @@ def test_homography_transfer_beats_bilinear(noisy: Views) -> None:
     X = board_points(BOARD, SQUARE)
     errs: dict[str, list[np.ndarray]] = {"bilinear": [], "homography": []}
     for i, vid in enumerate(noisy.obs.view_ids):
-        q = CAM.project(apply(SP.seed2_board_pose(i), X))
+        q = CAM.project(apply(SP.trapezoid_board_pose(i), X))
         for m in errs:
             t = PJ.transfer_corners(q, noisy.corrs[vid], m, camera=CAM)
             errs[m].append((t.uv_p - noisy.proj_true[i])[t.ok])
@@ -166,7 +166,7 @@ def test_triangulation_exact_with_projector_distortion() -> None:
 
 
 SURFACES = {
-    "plane": Plane.from_pose(SP.seed2_board_pose(3)),
+    "plane": Plane.from_pose(SP.trapezoid_board_pose(3)),
     "sphere": Sphere((40.0, 65.0, 420.0), 50.0),
     "cylinder": Cylinder((40.0, 65.0, 440.0), (0.0, 1.0, 0.0), 40.0, 60.0),
 }
@@ -196,7 +196,7 @@ def test_projector_image_shows_the_board(noisy: Views) -> None:
     img = PJ.projector_image(syn.white, noisy.corrs["view00"])
     assert img.shape == (768, 1024)
     # square centres, projected into the DMD, are light or dark as printed
-    T = SP.seed2_board_pose(0)
+    T = SP.trapezoid_board_pose(0)
     ij = np.array([(i + 0.5, j + 0.5) for i in range(BOARD[0] - 1) for j in range(BOARD[1] - 1)])
     Xc = np.concatenate([ij * SQUARE, np.zeros((len(ij), 1))], 1)
     uv = np.round(PROJ.project(apply(invert(T_CP), apply(T, Xc)))).astype(int)

@@ -77,7 +77,7 @@ def test_calibrate_projector_command(
         == 0
     )
     pts = PJ.read_ply(ply)
-    plane = Plane.from_pose(SP.seed2_board_pose(1))
+    plane = Plane.from_pose(SP.trapezoid_board_pose(1))
     assert len(pts) > 1000
     assert np.sqrt(np.mean(plane.distance(pts) ** 2)) < 0.5  # mm, estimated calibration
     assert "distance to the true plane" in capsys.readouterr().out

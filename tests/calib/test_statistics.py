@@ -24,7 +24,7 @@ from boresim.calib.camera.model import intrinsics_vector
 from boresim.calib.camera.observations import board_points
 from boresim.camera import CameraModel
 from boresim.evaluate.camera import evaluate
-from boresim.synth.camera import random_board_poses, seed1_setup, synthesize, zhang2000_setup
+from boresim.synth.camera import random_board_poses, shao2018_setup, synthesize, zhang2000_setup
 
 ZHANG_FLAGS = CalibrationFlags(fix_skew=False, fix_distortion=True)  # Zhang 2000 §5.1
 N_TRIALS = 200
@@ -92,7 +92,7 @@ def test_errors_grow_linearly_with_sigma() -> None:
 def test_zhang_agrees_with_opencv() -> None:
     """Same observations: own Zhang and cv2.calibrateCamera within 5 % of the std."""
     rng = np.random.default_rng(7)
-    s = seed1_setup(rng)
+    s = shao2018_setup(rng)
     for _ in range(3):
         obs = synthesize(s.camera, s.object_points, s.T_cam_target, 0.2, rng)
         a, b = calibrate_zhang(obs), calibrate_opencv(obs)
@@ -107,7 +107,7 @@ def test_zhang_agrees_with_opencv() -> None:
 def test_rms_is_sqrt2_sigma() -> None:
     """OpenCV's RMS convention: sqrt(mean |r|²) ≈ √2·σ for per-axis noise σ (DESIGN §8)."""
     rng = np.random.default_rng(8)
-    s = seed1_setup(rng)
+    s = shao2018_setup(rng)
     sigma = 0.3
     r = calibrate_zhang(synthesize(s.camera, s.object_points, s.T_cam_target, sigma, rng))
     assert r

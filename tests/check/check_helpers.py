@@ -58,12 +58,12 @@ def render_preset(
 
 
 #: Frames rendered per preset (all where that is cheap): the rifled bore keeps stations on
-#: the pit, the scratch and the worn section; seed 2 one pose: its checkerboard, trapezoid
+#: the pit, the scratch and the worn section; trapezoid paper one pose: its checkerboard, trapezoid
 #: sets (x, y) and sinusoid set (x).
 PRESETS: dict[str, dict[str, Sequence[int]]] = {
-    "seed1_cylinder": {},
-    "seed1_lightplane": {},
+    "shao2018_cylinder": {},
+    "shao2018_lightplane": {},
     "rifled_bore_scan": {"stripe": (0, 8, 21, 30, 44)},
-    "seed1_checkerboard": {"checkerboard": (0, 5, 10)},
-    "seed2_projector_camera": {"checkerboard": (0,), "fringe": tuple(range(10))},
+    "shao2018_checkerboard": {"checkerboard": (0, 5, 10)},
+    "trapezoid_projector_camera": {"checkerboard": (0,), "fringe": tuple(range(10))},
 }

@@ -57,11 +57,11 @@ def _copy(src: Path, tmp_path: Path) -> Path:
 
 #: the presets every check test runs on
 PRESET_NAMES = [
-    "seed1_cylinder",
-    "seed1_lightplane",
+    "shao2018_cylinder",
+    "shao2018_lightplane",
     "rifled_bore_scan",
-    "seed1_checkerboard",
-    "seed2_projector_camera",
+    "shao2018_checkerboard",
+    "trapezoid_projector_camera",
 ]
 
 
@@ -77,11 +77,11 @@ def test_every_preset_passes(preset_datasets: dict[str, Path], name: str) -> Non
     assert all(not f.problems for f in report.frames)
     measured = {g.name for f in report.frames for g in f.figures if g.value == g.value}
     expected = {
-        "seed1_cylinder": {"truth_dark", "light_untrue", "stripe_bias_px"},
+        "shao2018_cylinder": {"truth_dark", "light_untrue", "stripe_bias_px"},
         "rifled_bore_scan": {"truth_dark", "light_untrue", "stripe_bias_px"},
-        "seed1_lightplane": {"dot_bias_px", "crossing_dark"},
-        "seed1_checkerboard": {"corner_bias_px", "corner_rms_px"},
-        "seed2_projector_camera": {"corner_bias_px", "phase_bias_dmd_px", "phase_rms_z"},
+        "shao2018_lightplane": {"dot_bias_px", "crossing_dark"},
+        "shao2018_checkerboard": {"corner_bias_px", "corner_rms_px"},
+        "trapezoid_projector_camera": {"corner_bias_px", "phase_bias_dmd_px", "phase_rms_z"},
     }[name]
     assert expected <= measured
     for fc in report.of_kind("stripe"):
@@ -110,10 +110,10 @@ def test_rifled_truth_follows_the_pit(preset_datasets: dict[str, Path]) -> None:
 @pytest.mark.parametrize(
     ("name", "kind", "field", "shift", "figure"),
     [
-        ("seed1_checkerboard", "checkerboard", "corners_px", 0.3, "corner_bias_px"),
-        ("seed1_cylinder", "stripe", "stripe_px", 0.3, "stripe_bias_px"),
-        ("seed1_lightplane", "light_plane", "points_px", 0.3, "dot_bias_px"),
-        ("seed2_projector_camera", "fringe", "proj_uv", 0.3, "phase_bias_dmd_px"),
+        ("shao2018_checkerboard", "checkerboard", "corners_px", 0.3, "corner_bias_px"),
+        ("shao2018_cylinder", "stripe", "stripe_px", 0.3, "stripe_bias_px"),
+        ("shao2018_lightplane", "light_plane", "points_px", 0.3, "dot_bias_px"),
+        ("trapezoid_projector_camera", "fringe", "proj_uv", 0.3, "phase_bias_dmd_px"),
     ],
 )
 def test_a_shifted_truth_is_caught(
@@ -147,7 +147,7 @@ def test_a_shifted_truth_is_caught(
 def test_a_dark_half_stripe_is_caught(preset_datasets: dict[str, Path], tmp_path: Path) -> None:
     import cv2
 
-    ds = _copy(preset_datasets["seed1_cylinder"], tmp_path)
+    ds = _copy(preset_datasets["shao2018_cylinder"], tmp_path)
     frame = _first(ds, "stripe")
     img = cv2.imread(str(ds / frame["file"]), cv2.IMREAD_UNCHANGED)
     with np.load(_arrays(ds, frame)) as z:
@@ -168,7 +168,7 @@ def test_light_without_truth_is_caught(preset_datasets: dict[str, Path], tmp_pat
     """A second bright line where the truth has none (a wrong truth for it)."""
     import cv2
 
-    ds = _copy(preset_datasets["seed1_cylinder"], tmp_path)
+    ds = _copy(preset_datasets["shao2018_cylinder"], tmp_path)
     frame = _first(ds, "stripe")
     img = cv2.imread(str(ds / frame["file"]), cv2.IMREAD_UNCHANGED)
     with np.load(_arrays(ds, frame)) as z:
@@ -189,7 +189,7 @@ def test_a_dark_crossing_is_caught(preset_datasets: dict[str, Path], tmp_path: P
     that frame fails."""
     import cv2
 
-    ds = _copy(preset_datasets["seed1_lightplane"], tmp_path)
+    ds = _copy(preset_datasets["shao2018_lightplane"], tmp_path)
     frame = _first(ds, "light_plane")
     img = cv2.imread(str(ds / frame["file"]), cv2.IMREAD_UNCHANGED)
     with np.load(_arrays(ds, frame)) as z:
@@ -215,7 +215,7 @@ def test_damaged_files_are_named(
 ) -> None:
     import cv2
 
-    ds = _copy(preset_datasets["seed1_lightplane"], tmp_path)
+    ds = _copy(preset_datasets["shao2018_lightplane"], tmp_path)
     frames = _frames(ds)
     frame = frames[1]
     if damage == "missing":
@@ -242,7 +242,7 @@ def test_damaged_files_are_named(
 def test_cli_exit_codes(
     preset_datasets: dict[str, Path], tmp_path: Path, capsys: pytest.CaptureFixture[str]
 ) -> None:
-    good = preset_datasets["seed1_lightplane"]
+    good = preset_datasets["shao2018_lightplane"]
     out = tmp_path / "check.json"
     assert main(["check", str(good), "--json", str(out)]) == 0
     text = capsys.readouterr().out
@@ -309,7 +309,7 @@ def test_a_dataset_without_truth_gets_the_file_checks_only(
 def test_malformed_entries_are_problems_not_tracebacks(
     preset_datasets: dict[str, Path], tmp_path: Path, damage: str
 ) -> None:
-    ds = _copy(preset_datasets["seed2_projector_camera"], tmp_path)
+    ds = _copy(preset_datasets["trapezoid_projector_camera"], tmp_path)
     frames = _frames(ds)
     truth = _truth_json(ds)
     fringe = [f for f in frames if f["kind"] == "fringe"]
@@ -349,7 +349,7 @@ def test_malformed_entries_are_problems_not_tracebacks(
 
 @pytest.mark.slow
 def test_a_stripe_without_truth_is_caught(preset_datasets: dict[str, Path], tmp_path: Path) -> None:
-    ds = _copy(preset_datasets["seed1_cylinder"], tmp_path)
+    ds = _copy(preset_datasets["shao2018_cylinder"], tmp_path)
     frame = _first(ds, "stripe")
     _edit_truth(ds, frame, stripe_px=lambda a: np.where(np.isnan(a), a, np.nan))
     fc = next(f for f in check_dataset(ds).frames if f.frame_id == frame["id"])
@@ -361,10 +361,10 @@ def test_a_stripe_without_truth_is_caught(preset_datasets: dict[str, Path], tmp_
 @pytest.mark.parametrize(
     ("name", "kind", "override", "checked"),
     [
-        ("seed1_cylinder", "stripe", "laser.power_mw=10", True),  # peak ≈ 30 × the noise
-        ("seed1_cylinder", "stripe", "laser.power_mw=2.5", False),  # ≈ 8 ×: too weak
-        ("seed1_checkerboard", "checkerboard", "camera.exposure_s=0.0002", True),  # ≈ 13 ×
-        ("seed1_checkerboard", "checkerboard", "camera.exposure_s=0.00005", False),  # ≈ 4 ×
+        ("shao2018_cylinder", "stripe", "laser.power_mw=10", True),  # peak ≈ 30 × the noise
+        ("shao2018_cylinder", "stripe", "laser.power_mw=2.5", False),  # ≈ 8 ×: too weak
+        ("shao2018_checkerboard", "checkerboard", "camera.exposure_s=0.0002", True),  # ≈ 13 ×
+        ("shao2018_checkerboard", "checkerboard", "camera.exposure_s=0.00005", False),  # ≈ 4 ×
     ],
 )
 def test_weak_light_is_checked_within_its_noise_or_not_at_all(

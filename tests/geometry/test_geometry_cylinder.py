@@ -1,5 +1,5 @@
 """Calibration cylinder: the exported mesh shows every step and groove where the feature
-table says, with the depth, width and edges it says (docs/geometry.md, seed 1 §3.1)."""
+table says, with the depth, width and edges it says (docs/geometry.md, Shao 2018 §3.1)."""
 
 from __future__ import annotations
 
@@ -20,7 +20,7 @@ DEPTH_TOL_MM = 0.01  # the brief's figure; the tessellation sag (≤ 0.002 mm) i
 EDGE_TOL_MM = 1e-3
 
 SCENES = {
-    # seed 1 default: sections 1-2 axial stepped (4 and 5 steps), 3-4 ring arrays
+    # Shao 2018 default: sections 1-2 axial stepped (4 and 5 steps), 3-4 ring arrays
     "default": CalibrationCylinder(),
     # the other orientations, and sections touching the end faces (z = 0 and z = L)
     "variants": CalibrationCylinder(

@@ -20,9 +20,9 @@ REPO = Path(__file__).resolve().parents[2]
 SCENES = REPO / "scenes"
 
 CYL, CB, PRJ, RB = (
-    "seed1_cylinder",
-    "seed1_checkerboard",
-    "seed2_projector_camera",
+    "shao2018_cylinder",
+    "shao2018_checkerboard",
+    "trapezoid_projector_camera",
     "rifled_bore_scan",
 )
 SCAN = "trajectory.probe_scan"

@@ -6,7 +6,7 @@ message naming the damaged file (or field), raise nothing, and leave the earlier
 as it was; a dataset that is readable but unusable (blank images) is a stage failure
 (exit 1) whose report goes beside the earlier result, never over it.
 
-The datasets: seed 1 checkerboard, step target and calibration cylinder rendered at a
+The datasets: Shao 2018 checkerboard, step target and calibration cylinder rendered at a
 quarter size (six board poses), the rifled-bore scan at two stations, and a synthetic
 fringe dataset (three poses) in the renderer's layout.
 """
@@ -60,9 +60,9 @@ def base(tmp_path_factory: pytest.TempPathFactory, variant: str) -> dict[str, Pa
     from calib.fringe_data import CAM, PROJ, T_CP, write_fringe_dataset
 
     root = tmp_path_factory.mktemp("good")
-    render_dataset(_scene("seed1_checkerboard", keep_poses=6), root / "cb", variant=variant)
-    render_dataset(_scene("seed1_lightplane"), root / "lp", variant=variant)
-    render_dataset(_scene("seed1_cylinder"), root / "cyl", variant=variant)
+    render_dataset(_scene("shao2018_checkerboard", keep_poses=6), root / "cb", variant=variant)
+    render_dataset(_scene("shao2018_lightplane"), root / "lp", variant=variant)
+    render_dataset(_scene("shao2018_cylinder"), root / "cyl", variant=variant)
     rifled = _scene(
         "rifled_bore_scan",
         probe_scan={"z_start_mm": 20.0, "z_step_mm": 60.0, "count": 2, "rolls_deg": [0.0]},
@@ -582,7 +582,7 @@ def test_output_paths_that_cannot_be_written_are_refused_before_any_work(
             ["reconstruct", base["fringe"], "--calibration", base["projector"], "-o", tmp_path],
             "folder",
         ),
-        (["render", SCENES / "seed1_checkerboard.toml", "-o", a_file], "is a file"),
+        (["render", SCENES / "shao2018_checkerboard.toml", "-o", a_file], "is a file"),
         (["check", base["cb"], "--json", tmp_path], "is a folder"),
     ]
     for argv, expect in cases:

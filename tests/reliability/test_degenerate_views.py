@@ -17,7 +17,7 @@ from boresim.calib.camera.observations import board_points, pose_from_rvec
 from boresim.cli import main
 from boresim.render.pipeline import render_dataset
 from boresim.scene import load_scene, scene_from_dict, scene_to_dict, with_image_scale
-from boresim.synth.camera import SEED1_CAMERA, synthesize
+from boresim.synth.camera import SHAO2018_CAMERA, synthesize
 
 REPO = Path(__file__).resolve().parents[2]
 METHODS = (calibrate_zhang, calibrate_opencv, calibrate_tsai)
@@ -26,7 +26,7 @@ METHODS = (calibrate_zhang, calibrate_opencv, calibrate_tsai)
 def test_parallel_rendered_boards_fail_every_method_and_write_no_result(
     tmp_path: Path, variant: str
 ) -> None:
-    s = with_image_scale(load_scene(REPO / "scenes" / "seed1_checkerboard.toml"), 0.25)
+    s = with_image_scale(load_scene(REPO / "scenes" / "shao2018_checkerboard.toml"), 0.25)
     d = scene_to_dict(s)
     # four fronto-parallel boards at different places and distances: Zhang's planes are
     # parallel, Tsai's f and tz inseparable
@@ -53,7 +53,7 @@ def _views(X: np.ndarray, rng: np.random.Generator) -> object:
         pose_from_rvec([0.3 * np.sin(k), 0.3 * np.cos(k), 0.1 * k], [-18, -12, 100])
         for k in range(6)
     ]
-    return synthesize(SEED1_CAMERA, X, poses, 0.1, rng)
+    return synthesize(SHAO2018_CAMERA, X, poses, 0.1, rng)
 
 
 @pytest.mark.parametrize("method", METHODS, ids=[m.__name__ for m in METHODS])
@@ -75,4 +75,4 @@ def test_a_sliver_of_the_image_fails_with_the_reason(method: object) -> None:
 def test_well_spread_views_still_calibrate(method: object) -> None:
     r = method(_views(board_points((10, 7), 4.0), np.random.default_rng(3)))  # type: ignore[operator]
     assert r, getattr(r, "reason", "")
-    assert abs(r.camera.fx / SEED1_CAMERA.fx - 1) < 0.01  # type: ignore[attr-defined]
+    assert abs(r.camera.fx / SHAO2018_CAMERA.fx - 1) < 0.01  # type: ignore[attr-defined]

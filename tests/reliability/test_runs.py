@@ -72,7 +72,7 @@ def test_a_second_render_into_a_folder_being_written_is_refused(
         [
             *BORESIM,
             "render",
-            SCENES / "seed1_checkerboard.toml",
+            SCENES / "shao2018_checkerboard.toml",
             "--set",
             "render.spp=4",
             "-o",
@@ -92,7 +92,7 @@ def test_a_second_render_into_a_folder_being_written_is_refused(
             "the first render to hold its folder",
         )
         assert first.poll() is None, "the first render finished before the second started"
-        rc, err = run("render", SCENES / "seed1_checkerboard.toml", "--set", "seed=2", "-o", out)
+        rc, err = run("render", SCENES / "shao2018_checkerboard.toml", "--set", "seed=2", "-o", out)
         assert rc == 2, err
         assert f"pid {first.pid}" in err, err
         _, first_err = first.communicate(timeout=600)
@@ -114,7 +114,7 @@ seeds = 4
 algorithms = ["zhang", "opencv"]
 
 [base]
-preset = "seed1"
+preset = "shao2018"
 trials = 400
 "noise.sigma_px" = 0.1
 
@@ -171,7 +171,9 @@ def test_a_symlinked_result_is_replaced_and_its_target_untouched(
 
     ds = tmp_path / "cb"
     render_dataset(
-        with_image_scale(load_scene(SCENES / "seed1_checkerboard.toml"), 0.25), ds, variant=variant
+        with_image_scale(load_scene(SCENES / "shao2018_checkerboard.toml"), 0.25),
+        ds,
+        variant=variant,
     )
     target = tmp_path / "elsewhere.json"
     target.write_text("not yours")
@@ -192,7 +194,7 @@ def test_a_scene_too_large_for_the_memory_is_refused_before_any_work(
     out = tmp_path / "ds"
     rc, err = run(
         "render",
-        SCENES / "seed1_cylinder.toml",
+        SCENES / "shao2018_cylinder.toml",
         "--set",
         "camera.image_size=[8000, 6000]",
         "--set",
@@ -258,7 +260,7 @@ def test_a_projector_too_large_for_the_memory_is_refused_naming_its_resolution(
     monkeypatch.setenv("BORESIM_MEMORY_GB", "4")
     rc, err = run(
         "render",
-        SCENES / "seed2_projector_camera.toml",
+        SCENES / "trapezoid_projector_camera.toml",
         "--set",
         "projector.resolution=[8192, 6144]",
         "-o",

@@ -15,7 +15,7 @@ REPO = Path(__file__).resolve().parents[2]
 REFERENCE = Path(__file__).resolve().parent / "data" / "render_reference.npz"
 SCALE = 0.25
 #: (name, preset, frame index, render seed)
-FRAMES = (("checkerboard", "seed1_checkerboard", 0, 11), ("stripe", "seed1_cylinder", 3, 12))
+FRAMES = (("checkerboard", "shao2018_checkerboard", 0, 11), ("stripe", "shao2018_cylinder", 3, 12))
 
 
 def render_frame(name: str, variant: str, seed: int) -> Any:

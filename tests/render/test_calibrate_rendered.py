@@ -21,19 +21,19 @@ SCENES = Path(__file__).resolve().parents[2] / "scenes"
 
 
 @pytest.fixture(scope="module")
-def seed1_small(tmp_path_factory: pytest.TempPathFactory, variant: str) -> Path:
-    scene = with_image_scale(load_scene(SCENES / "seed1_checkerboard.toml"), 0.25)  # 348x260
+def shao2018_small(tmp_path_factory: pytest.TempPathFactory, variant: str) -> Path:
+    scene = with_image_scale(load_scene(SCENES / "shao2018_checkerboard.toml"), 0.25)  # 348x260
     scene = scene.model_copy(update={"tolerances": Tolerances.ideal()})
-    out = tmp_path_factory.mktemp("seed1-small")
+    out = tmp_path_factory.mktemp("shao2018-small")
     render_dataset(scene, out, sources=[CheckerboardSource()], variant=variant)
     return out
 
 
-def test_rendered_seed1_set_calibrates_to_the_truth(seed1_small: Path) -> None:
-    loaded = load_observations(seed1_small, timeout_s=None)
+def test_rendered_shao2018_set_calibrates_to_the_truth(shao2018_small: Path) -> None:
+    loaded = load_observations(shao2018_small, timeout_s=None)
     obs = loaded.observations
     assert obs.n_views == 15, [f.reason for f in loaded.frames if not f.ok]
-    t = open_truth(seed1_small)
+    t = open_truth(shao2018_small)
     truth = t.camera_model()
     # Detected corners against the analytic projection: detector + render + sensor noise.
     rms = []
@@ -50,7 +50,7 @@ def test_rendered_seed1_set_calibrates_to_the_truth(seed1_small: Path) -> None:
         for name in ("fx", "fy", "cx", "cy"):
             e = ev.params[name]
             # Within 4 reported standard deviations (the std is honest: tests/calib) and
-            # within 1 % (seed 1's own errors are 0.5–2.5 %).
+            # within 1 % (Shao 2018's own errors are 0.5–2.5 %).
             assert abs(e.abs_error) < 4 * e.std, (method, name, e)
             assert abs(e.rel_error) < 0.01, (method, name, e)
         # The residual is the corner noise: RMS ≈ √2·σ with σ ~ the detection error.

@@ -1,4 +1,4 @@
-"""Projector patterns decode to the analytic projector coordinates (seed 2)."""
+"""Projector patterns decode to the analytic projector coordinates (trapezoid paper)."""
 
 from __future__ import annotations
 
@@ -42,7 +42,7 @@ def fringe_scene(target: Pose, patterns: list[PatternSet]) -> Scene:
 
 
 def trapezoid_decode(imgs: np.ndarray, period: float) -> np.ndarray:
-    """Seed 2 / Huang 2005 intensity-ratio decoding of three T/3-shifted trapezoids."""
+    """Trapezoid paper / Huang 2005 intensity-ratio decoding of three T/3-shifted trapezoids."""
     imax, imin = imgs.max(0), imgs.min(0)
     r = (imgs.sum(0) - imax - imin - imin) / np.maximum(imax - imin, 1e-30)
     # region N (1..6) from which pattern is brightest / darkest, learnt from the patterns
@@ -70,7 +70,7 @@ def test_trapezoidal_and_sinusoidal_patterns_decode(variant: str) -> None:
     )
     src = FringeSource()
     specs = src.specs(scene)
-    assert len(specs) == 6 + 8  # seed 2: three trapezoids per axis
+    assert len(specs) == 6 + 8  # trapezoid paper: three trapezoids per axis
     frames = {}
     for s in specs:
         s.params["spp"] = 16

@@ -1,6 +1,6 @@
 """Fringe chain on rendered images: per-pose truth storage, analytic objects, plane RMS.
 
-The rig is the seed 2 preset with the camera at 1/4 scale (intrinsics scaled, distortion
+The rig is the trapezoid paper preset with the camera at 1/4 scale (intrinsics scaled, distortion
 kept) and the projector at 400 mW, so that a white pattern reaches ≈ 45 % of full well
 (the preset's 100 mW gives ≈ 12 %). Renders are x-axis only (three trapezoids + the six
 Gray planes the decoder uses with T = 32 px): the plane is triangulated as camera ray ∩
@@ -31,7 +31,7 @@ from boresim.scene import PatternSet, Pose, Scene, load_scene
 from boresim.synth import fringe as SF
 from boresim.workflows import projector as WP
 
-PRESET = Path(__file__).resolve().parents[2] / "scenes" / "seed2_projector_camera.toml"
+PRESET = Path(__file__).resolve().parents[2] / "scenes" / "trapezoid_projector_camera.toml"
 PERIOD = 32.0
 POSE = Pose(rotation_deg=(-8.0, 12.0, 0.0), translation_mm=(10.0, 55.0, 430.0))
 

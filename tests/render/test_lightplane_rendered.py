@@ -1,10 +1,10 @@
-"""Light plane from rendered step-target frames (seed 1 §3.3 Eq. 5, Table 2), end to end:
+"""Light plane from rendered step-target frames (Shao 2018 §3.3 Eq. 5, Table 2), end to end:
 dots (found from the image alone) and stripe centres detected in the images, poses by PnP,
 plane by SVD, scored against the as-built sheet plane of the probe (virtual camera frame)
 with tolerances tied to the plane-fit bound σ̂²(JᵀJ)⁻¹; Table 2 measured on the view with row
 1 posed in the sheet and scored against the predicted std (plane covariance + dot noise).
 
-Scene: ``scenes/seed1_lightplane.toml`` (the realistic rig: tilted mirrors, machined step
+Scene: ``scenes/shao2018_lightplane.toml`` (the realistic rig: tilted mirrors, machined step
 heights) at 1/2 scale (696×520). The light plane is calibrated with the *true* camera here
 (the algorithm's own error); the chain with a calibrated camera is tests/test_chain.py.
 """
@@ -24,7 +24,7 @@ from boresim.evaluate.truth import open_truth
 from boresim.render.pipeline import render_dataset
 from boresim.scene import load_scene, scene_from_dict, scene_to_dict, with_image_scale
 
-PRESET = Path(__file__).resolve().parents[2] / "scenes" / "seed1_lightplane.toml"
+PRESET = Path(__file__).resolve().parents[2] / "scenes" / "shao2018_lightplane.toml"
 #: Tolerance on the plane errors, in units of the plane-fit bound (RMS angle, offset std).
 #: The bound treats the control points as iid; a view's points share its pose error, which
 #: the synthetic tests measured at ≈ 1.6× (docs/calibration.md); 3× leaves room for both.
@@ -58,7 +58,7 @@ def test_light_plane_from_rendered_step_target(tmp_path: Path, variant: str) -> 
     assert sc["offset_bound_ratio"] <= BOUND_FACTOR, sc
     t2 = r.table2
     assert t2["check_views"] == [r.views[-1]]
-    assert set(t2["distances"]) == set(LP.SEED1_TABLE2_MM)
+    assert set(t2["distances"]) == set(LP.SHAO2018_TABLE2_MM)
     for k, v in t2["distances"].items():
         assert 0 < v["std_mm"] < 0.02, (k, v)
         assert abs(v["error_mm"]) <= TABLE2_SIGMAS * v["std_mm"], (k, v)
@@ -69,7 +69,7 @@ def test_light_plane_from_rendered_step_target(tmp_path: Path, variant: str) -> 
     assert cli.main(argv) == 0
     js = json.loads(out.read_text())["light_plane"]
     assert js["ok"] and np.allclose(js["plane_cam"], res.plane.as_list())
-    assert set(js["table2"]["distances"]) == set(LP.SEED1_TABLE2_MM)
+    assert set(js["table2"]["distances"]) == set(LP.SHAO2018_TABLE2_MM)
     score = json.loads((tmp_path / "laser.score.json").read_text())["light_plane"]
     assert score["angle_error_mrad"] == sc["angle_error_mrad"]
 

@@ -1,7 +1,7 @@
 """A laser-mirror tilt in the scene shows up, on rendered frames, as the depth bias it
 should (docs/geometry.md: a tilt δ turns the sheet by 2δ).
 
-A reduced seed 1 calibration cylinder (stepped section 1, two 1 mm and two 2 mm ring
+A reduced Shao 2018 calibration cylinder (stepped section 1, two 1 mm and two 2 mm ring
 grooves) is rendered twice: with the nominal probe and with the laser mirror tilted 0.5°
 about the probe y axis (the sheet turns 1° in the axial plane; its trace on the wall moves
 1.78 mm along the axis). The operator, unaware of the tilt, calibrates the depth–displacement
@@ -34,10 +34,10 @@ from boresim.scene import Scene, load_scene, scene_from_dict, scene_to_dict, wit
 from boresim.synth.laser import sheet_error_bias
 from boresim.workflows.laser import calibrate_laser_dataset
 
-PRESET = Path(__file__).resolve().parents[2] / "scenes" / "seed1_cylinder.toml"
+PRESET = Path(__file__).resolve().parents[2] / "scenes" / "shao2018_cylinder.toml"
 TILT_DEG = 0.5
 R = 50.0
-#: seed1_cylinder's section 1, then two 1 mm and two 2 mm ring grooves (3 mm wide)
+#: shao2018_cylinder's section 1, then two 1 mm and two 2 mm ring grooves (3 mm wide)
 SECTIONS: list[dict[str, Any]] = [
     {"kind": "stepped", "orientation": "axial", "start_mm": 20.0, "length_mm": 50.0},
     {"kind": "array", "orientation": "ring", "start_mm": 90.0, "length_mm": 13.0, "count": 2},

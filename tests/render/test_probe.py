@@ -121,7 +121,7 @@ def test_camera_mirror_tilt_turns_view_by_two_delta() -> None:
 
 
 def test_groove_moves_stripe_by_depth_along_axis() -> None:
-    # seed 1 §2: a groove of depth d moves the stripe along the axis by d·tan 45° = d
+    # Shao 2018 §2: a groove of depth d moves the stripe along the axis by d·tan 45° = d
     pl = P.sheet_planes_probe(Probe(), Laser(), 100.0)[0]
     z = [(pl.d - pl.n[0] * r) / pl.n[2] for r in (R_BORE, R_BORE + 1.0)]
     assert z[0] - z[1] == pytest.approx(1.0, abs=1e-12)

@@ -1,6 +1,6 @@
 """The stripe through the CAD mesh is the stripe through the analytic mesh, and the truth's.
 
-Station 3 of the seed 1 cylinder (z = 50 mm, smooth bore) and station 1 (a stepped section)
+Station 3 of the Shao 2018 cylinder (z = 50 mm, smooth bore) and station 1 (a stepped section)
 at quarter size, rendered from the CadQuery PLY and from the built-in exact heightfield.
 Before the mirror half-space was clipped (not dropped) the CAD mesh lost its long axial
 triangles that cross a mirror plane, and 60 % of the truth centreline was dark.
@@ -42,7 +42,7 @@ def test_cad_and_analytic_meshes_light_the_same_stripe(
     from boresim.render.pipeline import render_dataset
     from boresim.render.stripe import StripeSource
 
-    scene = with_image_scale(load_scene(REPO / "scenes" / "seed1_cylinder.toml"), 0.25)
+    scene = with_image_scale(load_scene(REPO / "scenes" / "shao2018_cylinder.toml"), 0.25)
     geometry = build(scene)
     out = {}
     for name, src in (

@@ -1,4 +1,4 @@
-"""The laser-stripe chain end to end on rendered frames of the seed 1 cylinder: the
+"""The laser-stripe chain end to end on rendered frames of the Shao 2018 cylinder: the
 depth–displacement relation calibrated on the stepped grooves, then the depths of the
 1 mm and 2 mm groove arrays by the relative method and by triangulation, scored against
 the as-built features with the noise-derived tolerance (docs/calibration.md). The rig is
@@ -20,14 +20,14 @@ from boresim.render.pipeline import render_dataset
 from boresim.scene import Scene, load_scene, scene_from_dict, scene_to_dict, with_image_scale
 from boresim.workflows.laser import calibrate_laser_dataset
 
-PRESET = Path(__file__).resolve().parents[2] / "scenes" / "seed1_cylinder.toml"
+PRESET = Path(__file__).resolve().parents[2] / "scenes" / "shao2018_cylinder.toml"
 
 
 def small_cylinder_scene(stations: list[tuple[float, float]], spp: int = 16) -> Scene:
-    """seed1_cylinder at 1/4 scale (348×260, intrinsics scaled about the pixel centres),
+    """shao2018_cylinder at 1/4 scale (348×260, intrinsics scaled about the pixel centres),
     a 0.4 mm sheet (σ ≈ 1 px here) at 2.5 mW (peak ≈ 75 % of full scale, no clipping)."""
     d = scene_to_dict(with_image_scale(load_scene(PRESET), 0.25))  # 348x260
-    d["name"] = "seed1_cylinder_small"
+    d["name"] = "shao2018_cylinder_small"
     d["camera"].update(
         # the photon level this test was sized for (the preset itself uses 35 µs at f/11)
         exposure_s=0.01,

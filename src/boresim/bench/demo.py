@@ -1,4 +1,4 @@
-"""The end-to-end seed 1 demo: build, render, run the calibration chain, score it.
+"""The end-to-end Shao 2018 demo: build, render, run the calibration chain, score it.
 
 The chain is the one a user runs (docs/chain.md), each command reading only what the
 previous one wrote and what the rig records::
@@ -93,9 +93,9 @@ def step_rig(ctx: DemoContext) -> Section:
 
     from boresim.rig import as_built, nominal_focal_length_mm
 
-    cyl = as_built(_scene(ctx, "seed1_cylinder"))
-    lp = as_built(_scene(ctx, "seed1_lightplane"))
-    cb = as_built(_scene(ctx, "seed1_checkerboard"))
+    cyl = as_built(_scene(ctx, "shao2018_cylinder"))
+    lp = as_built(_scene(ctx, "shao2018_lightplane"))
+    cb = as_built(_scene(ctx, "shao2018_checkerboard"))
     tol = cyl.tolerances
     rows = []
     assert cyl.probe is not None and cyl.part is not None
@@ -184,12 +184,12 @@ def step_rig(ctx: DemoContext) -> Section:
 
 
 def step_build(ctx: DemoContext) -> Section:
-    """Build the seed 1 calibration cylinder as built and tabulate its features."""
+    """Build the Shao 2018 calibration cylinder as built and tabulate its features."""
     from boresim import geometry
     from boresim.calib.laser.dataset import features_of
     from boresim.rig import nominal_rig
 
-    scene = _scene(ctx, "seed1_cylinder")
+    scene = _scene(ctx, "shao2018_cylinder")
     geo = geometry.build(scene)
     geometry.write_atomic(geo, ctx.out / "cylinder")
     ctx.results["geometry"] = geo
@@ -214,7 +214,7 @@ def step_build(ctx: DemoContext) -> Section:
             ]
         )
     return Section(
-        "Calibration cylinder (seed 1 §3.1): features as drawn and as built",
+        "Calibration cylinder (Shao 2018 §3.1): features as drawn and as built",
         ["feature", "kind", "z (mm)", "width (mm)", "nominal depth", "as-built depth"],
         rows,
         [
@@ -228,9 +228,9 @@ def step_render(ctx: DemoContext) -> Section:
     """Render the three datasets of the chain."""
     rows = []
     for name, folder, geo in (
-        ("seed1_checkerboard", "checkerboard", None),
-        ("seed1_lightplane", "light_plane", None),
-        ("seed1_cylinder", "stripes", ctx.results.get("geometry")),
+        ("shao2018_checkerboard", "checkerboard", None),
+        ("shao2018_lightplane", "light_plane", None),
+        ("shao2018_cylinder", "stripes", ctx.results.get("geometry")),
     ):
         t0 = time.perf_counter()
         out = _render(ctx, _scene(ctx, name), folder, geometry=geo)
@@ -309,9 +309,9 @@ def step_check(ctx: DemoContext) -> Section:
 
 
 def step_camera(ctx: DemoContext) -> Section:
-    """Seed 1 §4.1: calibrate on 14 of the 15 board poses, check on the 15th
+    """Shao 2018 §4.1: calibrate on 14 of the 15 board poses, check on the 15th
     (``boresim calibrate camera``)."""
-    from boresim.synth.camera import SEED1_TABLE1
+    from boresim.synth.camera import SHAO2018_TABLE1
 
     ds = ctx.results["datasets"]["checkerboard"]
     cam = ctx.out / "camera.json"
@@ -322,13 +322,13 @@ def step_camera(ctx: DemoContext) -> Section:
     ctx.results["camera_json"] = cam
     if rc != 0 or not result.get("camera"):
         return Section(
-            "Camera calibration (seed 1 Table 1)",
+            "Camera calibration (Shao 2018 Table 1)",
             ["result"],
             [[f"failed (exit {rc}); see chain.log"]],
         )
     methods = [m for m, r in result["results"].items() if r.get("ok")]
-    header = ["", "true"] + [c for m in methods for c in (m, f"{m} error")] + ["seed 1 error"]
-    paper = {k: str(v) for k, v in SEED1_TABLE1["error"].items()}
+    header = ["", "true"] + [c for m in methods for c in (m, f"{m} error")] + ["Shao 2018 error"]
+    paper = {k: str(v) for k, v in SHAO2018_TABLE1["error"].items()}
     rows = []
     for n in ("fx", "fy", "cx", "cy", "k1", "k2"):
         ev0 = score["methods"][methods[0]]["params"][n]
@@ -358,11 +358,11 @@ def step_camera(ctx: DemoContext) -> Section:
         "u0 (cx), v0 (cy), absolute for k1, k2",
         f"the camera used by the rest of the chain: {methods[0]} ({cam.name})",
     ]
-    return Section("Camera calibration on rendered images (seed 1 Table 1)", header, rows, notes)
+    return Section("Camera calibration on rendered images (Shao 2018 Table 1)", header, rows, notes)
 
 
 def step_light_plane(ctx: DemoContext) -> Section:
-    """Seed 1 §3.3 and Table 2 through ``boresim calibrate laser`` (light plane + depth
+    """Shao 2018 §3.3 and Table 2 through ``boresim calibrate laser`` (light plane + depth
     relation), with the error the same fit has with the true camera beside it."""
     dss = ctx.results["datasets"]
     laser = ctx.out / "laser.json"
@@ -379,7 +379,7 @@ def step_light_plane(ctx: DemoContext) -> Section:
     )
     ctx.results["laser_json"] = laser
     result, score = _json(laser), _json(ctx.out / "laser.score.json")
-    title = "Light plane and seed 1 Table 2 (calibrated camera → light plane)"
+    title = "Light plane and Shao 2018 Table 2 (calibrated camera → light plane)"
     lp = result.get("light_plane") or {}
     if not lp.get("ok"):
         return Section(title, ["result"], [[f"failed: {lp.get('reason', f'exit {rc}')}"]])
@@ -424,7 +424,7 @@ def step_light_plane(ctx: DemoContext) -> Section:
             "error µm",
             "true-camera error µm",
             "predicted σ µm",
-            "seed 1 error µm",
+            "Shao 2018 error µm",
         ],
         rows,
         notes,
@@ -432,7 +432,7 @@ def step_light_plane(ctx: DemoContext) -> Section:
 
 
 def step_grooves(ctx: DemoContext) -> Section:
-    """Seed 1 §4.3: ``boresim measure`` on the cylinder's stripe frames with the calibrated
+    """Shao 2018 §4.3: ``boresim measure`` on the cylinder's stripe frames with the calibrated
     camera and laser; groove-array depths against the as-built part."""
     import numpy as np
 
@@ -450,7 +450,7 @@ def step_grooves(ctx: DemoContext) -> Section:
         str(out),
     )
     score = _json(out / "measure.score.json")
-    title = "Groove depths of the groove arrays (seed 1 §3.1 sections 3-4)"
+    title = "Groove depths of the groove arrays (Shao 2018 §3.1 sections 3-4)"
     if rc != 0 or not score:
         return Section(title, ["result"], [[f"failed (exit {rc}); see chain.log"]])
     best: dict[str, dict[str, Any]] = {}
@@ -459,7 +459,7 @@ def step_grooves(ctx: DemoContext) -> Section:
             continue
         best.setdefault(r["feature"], r)
     rows, er, et = [], [], []
-    tol = _scene(ctx, "seed1_cylinder").tolerances.groove_depth_mm
+    tol = _scene(ctx, "shao2018_cylinder").tolerances.groove_depth_mm
     for feat, r in sorted(best.items()):
         er.append(r["err_relative_mm"])
         et.append(r["err_triangulated_mm"])

@@ -71,7 +71,7 @@ NOISE_ONLY = (
     "camera.exposure_s",
     "laser.power_mw",
 )
-PRESETS = ("zhang2000", "seed1", "seed2")
+PRESETS = ("zhang2000", "shao2018", "trapezoid")
 #: the parameters reported by ``calib_points`` (px)
 CALIB_REPORTED = ("fx", "fy", "cx", "cy")
 
@@ -133,8 +133,8 @@ def calib_setup(
     from boresim.calib.camera.observations import board_points
     from boresim.camera import CameraModel
     from boresim.synth.camera import (
-        SEED1_CAMERA,
-        SEED2_CAMERA,
+        SHAO2018_CAMERA,
+        TRAPEZOID_CAMERA,
         random_board_poses,
         zhang2000_setup,
     )
@@ -146,8 +146,8 @@ def calib_setup(
         cam0, X = s.camera, s.object_points
         flags_default: dict[str, Any] = {"fix_skew": False, "fix_distortion": True}
     else:
-        cam0 = SEED1_CAMERA if preset == "seed1" else SEED2_CAMERA
-        X = board_points((10, 7), 4.0) if preset == "seed1" else board_points((9, 7), 20.0)
+        cam0 = SHAO2018_CAMERA if preset == "shao2018" else TRAPEZOID_CAMERA
+        X = board_points((10, 7), 4.0) if preset == "shao2018" else board_points((9, 7), 20.0)
         flags_default = {}
     cam = CameraModel.from_params(
         cam0.image_size,
@@ -168,8 +168,8 @@ def calib_setup(
             T[:3, 3] *= scale
             poses.append(T)
     else:
-        n = int(_param(params, base, "views.n", 15 if preset == "seed1" else 20))
-        d = (80.0, 110.0) if preset == "seed1" else (350.0, 500.0)
+        n = int(_param(params, base, "views.n", 15 if preset == "shao2018" else 20))
+        d = (80.0, 110.0) if preset == "shao2018" else (350.0, 500.0)
         poses = random_board_poses(
             cam,
             X,

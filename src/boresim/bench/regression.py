@@ -162,16 +162,16 @@ def cases() -> list[Case]:
             _calib_extract("zhang2000.s0.5.K12", ("zhang",)),
         ),
         Case(
-            "tsai_bias_seed1",
+            "tsai_bias_shao2018",
             ("fast", "full"),
             {
                 "kind": "calib_points",
                 "seed": 7,
                 "algorithms": ["tsai"],
-                "base": {"preset": "seed1", "trials": 4, "noise.sigma_px": 0.1},
+                "base": {"preset": "shao2018", "trials": 4, "noise.sigma_px": 0.1},
             },
-            _calib_metrics("seed1.s0.1.K4", ("tsai",), "fx RMSE % (Tsai's k1-only model bias)"),
-            _calib_extract("seed1.s0.1.K4", ("tsai",)),
+            _calib_metrics("shao2018.s0.1.K4", ("tsai",), "fx RMSE % (Tsai's k1-only model bias)"),
+            _calib_extract("shao2018.s0.1.K4", ("tsai",)),
         ),
         Case(
             "stripe_snr100",
@@ -398,12 +398,12 @@ def perf_figures(repeats: int = 3) -> list[PerfFigure]:
 
     from boresim.calib import stripe as S
     from boresim.calib.camera import calibrate_opencv, calibrate_zhang
-    from boresim.synth.camera import seed1_setup, synthesize
+    from boresim.synth.camera import shao2018_setup, synthesize
     from boresim.synth.stripe import synthetic_stripe_image
 
     out: list[PerfFigure] = []
     rng = np.random.default_rng(7)
-    s = seed1_setup(rng)
+    s = shao2018_setup(rng)
     obs = synthesize(s.camera, s.object_points, s.T_cam_target, 0.2, rng)
     calibrate_zhang(obs)
     calibrate_opencv(obs)

@@ -1,7 +1,7 @@
 """Fringe frames: the projector coordinate decoded from each pattern set against the truth.
 
 A set is the frames of one pose (``truth_frame``) with the same pattern kind, axis and
-period. The decoders here are written from the pattern definitions (seed 2's trapezoid, the
+period. The decoders here are written from the pattern definitions (trapezoid paper's trapezoid, the
 N-step sinusoid), not taken from the calibration modules:
 
 - trapezoidal (3 frames shifted by T/3): in each sixth of the period one pattern ramps while
@@ -41,7 +41,8 @@ OUTLIER_Z = 6.0
 
 
 def _trap(f: NDArray[np.float64]) -> NDArray[np.float64]:
-    """Seed 2's trapezoid at phase f ∈ [0, 1): 1 on [0, 1/6] and [5/6, 1], 0 on [1/3, 2/3]."""
+    """The trapezoid paper's trapezoid at phase f ∈ [0, 1): 1 on [0, 1/6] and [5/6, 1], 0 on
+    [1/3, 2/3]."""
     return np.clip(np.maximum(2.0 - 6.0 * f, 6.0 * f - 4.0), 0.0, 1.0)
 
 

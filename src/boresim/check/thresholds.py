@@ -21,13 +21,13 @@ NOISE_BIAS_Z = 4.0
 #: Below this contrast-to-noise ratio a checkerboard frame is not checked.
 MIN_CHECK_SNR = 10.0
 #: Below this peak-to-noise ratio a stripe frame is not checked (at 14 the noise alone put
-#: 1–2 % of the stripe-level pixels away from the stripe, measured on seed 1 frames).
+#: 1–2 % of the stripe-level pixels away from the stripe, measured on Shao 2018 frames).
 STRIPE_MIN_SNR = 20.0
 #: Per-column centroid scatter predicted from the stripe's peak-to-noise ratio: K/SNR px
-#: (measured on seed 1 stripe frames at quarter size, SNR 14–30: RMS·SNR = 7.3–9.0).
+#: (measured on Shao 2018 stripe frames at quarter size, SNR 14–30: RMS·SNR = 7.3–9.0).
 STRIPE_NOISE_K = 8.0
 #: Corner scatter predicted from the board contrast C and the image noise σ: K·σ/C px
-#: (measured on the seed 1 board at contrast/noise 4–100: RMS·C/σ = 0.8–2.3).
+#: (measured on the Shao 2018 board at contrast/noise 4–100: RMS·C/σ = 0.8–2.3).
 CORNER_NOISE_K = 1.0
 
 

@@ -9,7 +9,7 @@ from typing import Any
 
 def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     """The scene argument and ``--set`` overrides shared by every scene-driven command."""
-    p.add_argument("scene", help="scene file (.toml or .json), e.g. scenes/seed1_cylinder.toml")
+    p.add_argument("scene", help="scene file (.toml or .json), e.g. scenes/shao2018_cylinder.toml")
     p.add_argument(
         "--set",
         dest="overrides",

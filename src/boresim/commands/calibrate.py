@@ -72,7 +72,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         type=int,
         default=None,
         metavar="INDEX",
-        help="seed 1 protocol: leave view INDEX out (-1: the last) and check on it",
+        help="Shao 2018 protocol: leave view INDEX out (-1: the last) and check on it",
     )
     cam.add_argument(
         "--timeout-s",

@@ -2,8 +2,8 @@
 
 The laser calibration of a mirror probe from what the rig records, with a calibrated camera:
 
-- ``light_plane`` frames (the 3D step target) give the light plane by cross-ratio (seed 1
-  §3.3, Eq. 5), with its uncertainty and seed 1 Table 2
+- ``light_plane`` frames (the 3D step target) give the light plane by cross-ratio (Shao 2018
+  §3.3, Eq. 5), with its uncertainty and Shao 2018 Table 2
   (:func:`boresim.calib.laser.dataset.light_plane_dataset`);
 - ``stripe`` frames of the calibration cylinder give the depth–displacement relation (seed
   1 §4.3, :func:`boresim.workflows.laser.calibrate_laser_dataset`): frames on the smooth bore
@@ -92,7 +92,7 @@ def _print_light_plane(con: Any, lp: Any) -> None:
     if not isinstance(res, LightPlaneResult):
         con.print(f"[red]light plane failed:[/red] {res.reason}")
         return
-    t = Table(title=f"light plane (seed 1 Eq. 5), {len(res.fit.points)} control points")
+    t = Table(title=f"light plane (Shao 2018 Eq. 5), {len(res.fit.points)} control points")
     t.add_column("item")
     t.add_column("value")
     n = res.plane.n
@@ -113,7 +113,7 @@ def _print_light_plane(con: Any, lp: Any) -> None:
     if not dist:
         con.print("Table 2: no view has the stripe along a row (pose a row in the plane)")
         return
-    t2 = Table(title=f"seed 1 Table 2 (views {', '.join(lp.table2['check_views'])})")
+    t2 = Table(title=f"Shao 2018 Table 2 (views {', '.join(lp.table2['check_views'])})")
     for c in ("pair", "standard mm", "measured mm", "error µm", "σ pred µm", "paper error µm"):
         t2.add_column(c)
     for k, v in dist.items():
@@ -132,7 +132,7 @@ def _print_relation(con: Any, cal: Any, smooth: list[Any], stepped: list[Any]) -
     from rich.table import Table
 
     rel = cal.relation
-    t = Table(title="depth–displacement relation (seed 1 §4.3)")
+    t = Table(title="depth–displacement relation (Shao 2018 §4.3)")
     t.add_column("item")
     t.add_column("value")
     t.add_row("reference frames", str(len(smooth)))

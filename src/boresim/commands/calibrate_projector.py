@@ -2,7 +2,7 @@
 
 Decodes the fringe frames of every board pose (trapezoid or sinusoid + Gray/temporal
 unwrapping), carries the checkerboard corners into the projector (Moreno–Taubin local
-homographies and seed 2's bilinear interpolation), calibrates camera and projector (own
+homographies and trapezoid paper's bilinear interpolation), calibrates camera and projector (own
 Zhang, OpenCV as peer) and their pose (own bundle adjustment with intrinsics fixed and
 free, cv2.stereoCalibrate), and prints the errors against the truth of a synthetic dataset.
 Nothing heavy is imported at module level.

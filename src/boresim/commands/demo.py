@@ -1,4 +1,4 @@
-"""`boresim demo -o DIR`: the end-to-end seed 1 pipeline with a report against ground truth."""
+"""`boresim demo -o DIR`: the end-to-end Shao 2018 pipeline with a report against ground truth."""
 
 from __future__ import annotations
 

@@ -1,16 +1,16 @@
-"""Score a camera calibration against the true camera (seed 1 Table 1), and a camera result
+"""Score a camera calibration against the true camera (Shao 2018 Table 1), and a camera result
 file against the dataset's truth.
 
 :func:`evaluate` gives the error of every intrinsic (absolute, relative, and in units of the
 reported standard deviation), the reprojection RMS (overall and per view) and, when a
-held-out view is given, the seed 1 §4.1 check: solve that view's pose with the calibrated
+held-out view is given, the Shao 2018 §4.1 check: solve that view's pose with the calibrated
 intrinsics held fixed and report its reprojection RMS. :func:`table1_rows` lays it out as
-seed 1 Table 1 (calibrated value, true value, error; α is the angle between the pixel axes
+Shao 2018 Table 1 (calibrated value, true value, error; α is the angle between the pixel axes
 in degrees, Bouguet's ``90° − atan(skew/fx)``).
 
 The result file (``boresim calibrate camera … -o RESULT.json``) holds each method's camera,
 its standard deviations and its observations; the truth gives the as-built camera and the
-board poses. :func:`score_camera` returns, per method, the seed 1 Table 1 figures: the
+board poses. :func:`score_camera` returns, per method, the Shao 2018 Table 1 figures: the
 error of every intrinsic (absolute, relative, in reported standard deviations), the
 reprojection RMS and the RMS the true camera itself reaches on the same observations.
 """
@@ -109,10 +109,10 @@ def evaluate(
     truth : the true camera.
     result : a successful calibration.
     holdout : a view (or views) not used by the calibration: its pose is solved with the
-        calibrated intrinsics and its reprojection RMS reported (seed 1 §4.1).
+        calibrated intrinsics and its reprojection RMS reported (Shao 2018 §4.1).
     truth_poses : true ``T_cam_target`` of the calibration views; when absent they are
         solved with the true intrinsics. They give ``truth_rms_px``, the RMS the true camera
-        itself reaches on these observations (the "reference" RMS of seed 1 Table 1).
+        itself reaches on these observations (the "reference" RMS of Shao 2018 Table 1).
 
     Notes
     -----
@@ -186,7 +186,7 @@ def evaluate(
 
 
 def table1_rows(ev: Evaluation) -> list[tuple[str, ...]]:
-    """Rows (name, calibrated, true, error, ±std) in the shape of seed 1 Table 1."""
+    """Rows (name, calibrated, true, error, ±std) in the shape of Shao 2018 Table 1."""
     rows: list[tuple[str, ...]] = []
     label = {"fx": "fx / px", "fy": "fy / px", "cx": "u0 / px", "cy": "v0 / px"}
     for n in ("fx", "fy", "cx", "cy"):
@@ -233,7 +233,7 @@ def table1_rows(ev: Evaluation) -> list[tuple[str, ...]]:
 
 
 def format_table1(ev: Evaluation, paper: dict[str, dict[str, Any]] | None = None) -> str:
-    """Plain-text Table 1 (for benchmarks and logs); ``paper`` adds the seed's own errors."""
+    """Plain-text Table 1 (for benchmarks and logs); ``paper`` adds the paper's own errors."""
     head = ("", "calibrated", "true", "error", "std")
     rows = [head, *table1_rows(ev)]
     if paper is not None:

@@ -2,7 +2,7 @@
 
 Laser calibration (``boresim calibrate laser``): the calibrated light plane against the true
 sheet plane of the step-target frames (angle, offset, each in units of its reported
-standard deviation), the dots found against their true pixels, seed 1 Table 2 beside the
+standard deviation), the dots found against their true pixels, Shao 2018 Table 2 beside the
 Table 2 the same fit gives with the *true* camera (an evaluate-only comparison: the
 difference is the camera calibration's error propagated into the plane), and the stripe
 centres of the cylinder frames against their analytic truth.

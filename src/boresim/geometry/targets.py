@@ -8,7 +8,7 @@ along y, both from 0 — spans ``x ∈ [(i−1)s, i·s]``, ``y ∈ [(j−1)s, j�
 Inner corner (c, r) is at ``(c·s, r·s, 0)``; OpenCV order is row-major, x fastest
 (index ``r·(nx−1) + c``). The border ``border_mm`` surrounds the squares and is light.
 
-Step target (seed 1 §3.3, Table 2): the same orientation — faces look towards −z, the body
+Step target (Shao 2018 §3.3, Table 2): the same orientation — faces look towards −z, the body
 lies behind them. Step k (0-based) has its top face on the plane ``z = −k·h`` (each step
 one ``step_height_mm`` nearer the viewer), spanning ``y ∈ [(k − ½)·r, (k + ½)·r]`` (r =
 ``step_depth_mm``) and the target width along x. Row k of feature points lies on the

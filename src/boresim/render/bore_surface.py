@@ -181,7 +181,7 @@ def builtin_mesh_tolerance_mm(scene: Scene) -> float:
 
     A chord sags towards the axis by up to the tolerance, on average by 2/3 of it, and a
     radial offset δ moves the stripe along the axis by δ·tan 45° (DESIGN geometry): at the
-    seed-1 magnification (25 px/mm) a 0.002 mm tolerance biased the stripe by +0.028 px
+    Shao 2018 magnification (25 px/mm) a 0.002 mm tolerance biased the stripe by +0.028 px
     against the exact-surface truth. The mesh is kept to :data:`MESH_SAG_PX` of stripe
     shift at the camera's magnification on the wall.
     """

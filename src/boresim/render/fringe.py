@@ -1,4 +1,5 @@
-"""Projector pattern frames (``kind = "fringe"``): seed 2's camera "captures" for the projector.
+"""Projector pattern frames (``kind = "fringe"``): the trapezoid paper's camera "captures"
+for the projector.
 
 For every target pose (``trajectory.target_poses``: ``T_cam_target``) and every pattern of
 ``projector.patterns`` the projector pattern is projected onto the target plane and imaged.
@@ -18,8 +19,8 @@ For every target pose (``trajectory.target_poses``: ``T_cam_target``) and every 
 - The target is rendered as a uniform diffuse plane (``albedo``; the board print is not
   modelled) over the board outline (a checkerboard target) or a 400 mm square.
 
-Pattern sets (values in [0, 1]): ``trapezoidal`` (seed 2), ``sinusoidal`` (N-step), ``gray``
-(bit planes of the Gray code of the DMD column/row) and ``white`` / ``black``, evaluated by
+Pattern sets (values in [0, 1]): ``trapezoidal`` (trapezoid paper), ``sinusoidal`` (N-step),
+``gray`` (bit planes of the Gray code of the DMD column/row) and ``white`` / ``black``, evaluated by
 :func:`boresim.patterns.pattern_value` (the one definition of the patterns, shared with the
 decoders).
 
@@ -28,8 +29,8 @@ projected by the projector model gives ``proj_uv`` (u_p, v_p in DMD pixels, (0, 
 the first DMD pixel); ``mask`` marks pixels that see the board and are lit by the projector.
 The truth is the same for every pattern of a pose, so only the pose's first frame carries it
 (``truth/NNNNNN.npz`` with proj_uv, position_cam_mm, mask); the pose's other frames have an
-empty truth file and name that frame in frames.json (``truth_frame``). At full seed-2 size the
-per-frame truth was ≈ 50 MB uncompressed × 36 frames per pose.
+empty truth file and name that frame in frames.json (``truth_frame``). At full trapezoid-paper
+size the per-frame truth was ≈ 50 MB uncompressed × 36 frames per pose.
 
 Objects: ``FringeSource(surface=SphereObject(...) | CylinderObject(...))`` replaces the plane
 by an exact analytic Mitsuba ``sphere`` / open ``cylinder`` shape given in the target frame

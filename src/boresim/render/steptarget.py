@@ -1,4 +1,4 @@
-"""Light-plane calibration frames (``kind = "light_plane"``): seed 1's 3D step target in
+"""Light-plane calibration frames (``kind = "light_plane"``): Shao 2018's 3D step target in
 the mirror probe's view, lit by the laser sheet and a weak uniform light.
 
 Rig choice: the real probe, unfolded (docs/rendering.md). The target is posed in the *virtual*
@@ -120,7 +120,7 @@ def sheet_plane_cam(scene: Scene) -> tuple[Plane, float]:
 def posed_target(scene: Scene, index: int) -> Array:
     """``T_cam_target`` of target pose ``index``. A pose with ``align_row_to_sheet = k`` is
     given relative to the sheet as designed: the operator holds the target to the sheet as
-    built the way the pose holds it to the nominal sheet (seed 1's Table-2 check view, the
+    built the way the pose holds it to the nominal sheet (Shao 2018's Table-2 check view, the
     stripe along row k). The pose is turned about row k's midpoint by the rotation taking
     the nominal sheet normal to the as-built one, then moved along it by the change of the
     plane's offset there."""

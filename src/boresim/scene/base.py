@@ -134,7 +134,7 @@ class Pose(Model):
 
     rotation_deg: Vec3 = (0.0, 0.0, 0.0)
     translation_mm: Vec3 = (0.0, 0.0, 0.0)
-    #: step-target poses only: the operator aligns row k with the laser sheet (seed 1's
+    #: step-target poses only: the operator aligns row k with the laser sheet (Shao 2018's
     #: Table-2 check view, the stripe along the row), so the pose is corrected by the small
     #: rotation and shift that put row k in the as-built sheet plane.
     align_row_to_sheet: Annotated[int, Field(ge=0)] | None = None

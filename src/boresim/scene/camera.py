@@ -37,7 +37,7 @@ class Sensor(Model):
 
 
 class Camera(Model):
-    """Pinhole + Brown camera (docs/conventions.md). Defaults: JAI CM-140 near seed 1 Table 1."""
+    """Pinhole + Brown camera (docs/conventions.md). Defaults: JAI CM-140 near Shao 2018 Table 1."""
 
     name: str = "JAI CM-140"
     image_size: tuple[ImageSide, ImageSide] = (1392, 1040)

@@ -46,7 +46,7 @@ class Laser(Model):
 
 
 class PatternSet(Model):
-    """One family of projected patterns (seed 2 and docs/calibration.md)."""
+    """One family of projected patterns (trapezoid paper and docs/calibration.md)."""
 
     kind: Literal["trapezoidal", "sinusoidal", "gray", "white", "black"]
     axis: Literal["x", "y", "both"] = "both"

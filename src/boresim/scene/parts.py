@@ -1,4 +1,4 @@
-"""The parts a probe inspects: the calibration cylinder and its groove sections (seed 1
+"""The parts a probe inspects: the calibration cylinder and its groove sections (Shao 2018
 §3.1), the rifled bore with its wear and defects."""
 
 from __future__ import annotations
@@ -140,9 +140,9 @@ def _default_sections() -> list[Section]:
 
 
 class CalibrationCylinder(Model):
-    """Seed 1 §3.1: a thick-walled cylinder with groove sections cut into its bore.
+    """Shao 2018 §3.1: a thick-walled cylinder with groove sections cut into its bore.
 
-    Default bore diameter 100 mm (seed 1 gives none; see docs/geometry.md). The bore frame
+    Default bore diameter 100 mm (Shao 2018 gives none; see docs/geometry.md). The bore frame
     has z along the axis from the start face, azimuth measured from +x towards +y.
     """
 

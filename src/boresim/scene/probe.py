@@ -28,7 +28,7 @@ from boresim.scene.base import (
 class Mirror(Model):
     """A flat elliptical mirror centred on the probe axis at ``z_mm`` from the camera centre.
 
-    ``angle_deg`` is the angle between the mirror plane and the axis (seed 1 Fig. 1: 45° for
+    ``angle_deg`` is the angle between the mirror plane and the axis (Shao 2018 Fig. 1: 45° for
     the camera mirror, 22.5° for the laser mirror). The mirror faces +x of the probe frame.
     ``tilt_error_deg`` = (about the probe y axis, about the probe x axis): the as-built
     tilt; a tilt δ of a mirror deflects the reflected ray by 2δ. None: drawn from
@@ -75,7 +75,7 @@ class Housing(Model):
 
 
 class Probe(Model):
-    """Seed 1 Fig. 1: camera at the probe origin looking along +z, laser on the axis at
+    """Shao 2018 Fig. 1: camera at the probe origin looking along +z, laser on the axis at
     ``laser_z_mm`` looking along -z, both mirrors between them."""
 
     camera_mirror: Mirror = Field(default_factory=lambda: Mirror(z_mm=30.0, angle_deg=45.0))

@@ -1,4 +1,4 @@
-"""The calibration targets: the checkerboard and seed 1's 3D step target."""
+"""The calibration targets: the checkerboard and Shao 2018's 3D step target."""
 
 from __future__ import annotations
 
@@ -46,7 +46,7 @@ class Checkerboard(Model):
 
 
 class StepTarget(Model):
-    """Seed 1's 3D step target: ``n_steps`` steps, each face carrying a row of
+    """Shao 2018's 3D step target: ``n_steps`` steps, each face carrying a row of
     ``n_points`` collinear feature points at ``point_spacing_mm`` (4 mm in Table 2)."""
 
     kind: Literal["step_target"] = "step_target"

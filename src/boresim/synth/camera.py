@@ -123,12 +123,12 @@ def random_board_poses(
     return poses
 
 
-#: Seed 1 Table 1 "reference value" (JAI CM-140, 1392×1040): fx, fy, u0, v0, k1, k2.
-SEED1_CAMERA = CameraModel.from_params(
+#: Shao 2018 Table 1 "reference value" (JAI CM-140, 1392×1040): fx, fy, u0, v0, k1, k2.
+SHAO2018_CAMERA = CameraModel.from_params(
     (1392, 1040), 1970.478, 1973.910, 666.158, 543.303, dist=(-0.091, 0.168, 0.0, 0.0, 0.0)
 )
-#: Seed 1 Table 1 "calibrated value" and "error" rows, for side-by-side printing.
-SEED1_TABLE1: dict[str, dict[str, Any]] = {
+#: Shao 2018 Table 1 "calibrated value" and "error" rows, for side-by-side printing.
+SHAO2018_TABLE1: dict[str, dict[str, Any]] = {
     "calibrated": {
         "fx": 1960.568,
         "fy": 1985.256,
@@ -158,8 +158,9 @@ SEED1_TABLE1: dict[str, dict[str, Any]] = {
         "rms_px": "0.085 (paper RMS)",
     },
 }
-#: Seed 2 Eq. 4 (Basler acA1300-30gm, 16 mm lens, 1296×966) with kc of seed 2 §2.2.
-SEED2_CAMERA = CameraModel.from_params(
+#: The trapezoid paper's Eq. 4 (Basler acA1300-30gm, 16 mm lens, 1296×966) with its kc
+#: (§2.2).
+TRAPEZOID_CAMERA = CameraModel.from_params(
     (1296, 966),
     1953.98628,
     1975.60256,
@@ -197,21 +198,21 @@ def zhang2000_setup(skew: float = 1.09083) -> Setup:
     return Setup("zhang2000", cam, X, poses, (10, 14), 20.0)
 
 
-def seed1_setup(rng: np.random.Generator, n_views: int = 15) -> Setup:
-    """Seed 1: the JAI CM-140 camera and a small 11×8-square board (10×7 inner corners,
+def shao2018_setup(rng: np.random.Generator, n_views: int = 15) -> Setup:
+    """Shao 2018: the JAI CM-140 camera and a small 11×8-square board (10×7 inner corners,
     4 mm squares) at 80–110 mm, 15 poses (14 to calibrate, the 15th to check)."""
     X = board_points((10, 7), 4.0)
     poses = random_board_poses(
-        SEED1_CAMERA, X, n_views, rng, distance_mm=(80.0, 110.0), max_tilt_deg=40.0
+        SHAO2018_CAMERA, X, n_views, rng, distance_mm=(80.0, 110.0), max_tilt_deg=40.0
     )
-    return Setup("seed1", SEED1_CAMERA, X, poses, (10, 7), 4.0)
+    return Setup("shao2018", SHAO2018_CAMERA, X, poses, (10, 7), 4.0)
 
 
-def seed2_setup(rng: np.random.Generator, n_views: int = 20) -> Setup:
-    """Seed 2: Basler camera of Eq. 4, 20 views of a 9×7-corner board of 20 mm squares at
+def trapezoid_setup(rng: np.random.Generator, n_views: int = 20) -> Setup:
+    """Trapezoid paper: Basler camera of Eq. 4, 20 views of a 9×7-corner board of 20 mm squares at
     350–500 mm (the paper does not give the board; this one fills a third of the view)."""
     X = board_points((9, 7), 20.0)
     poses = random_board_poses(
-        SEED2_CAMERA, X, n_views, rng, distance_mm=(350.0, 500.0), max_tilt_deg=40.0
+        TRAPEZOID_CAMERA, X, n_views, rng, distance_mm=(350.0, 500.0), max_tilt_deg=40.0
     )
-    return Setup("seed2", SEED2_CAMERA, X, poses, (9, 7), 20.0)
+    return Setup("trapezoid", TRAPEZOID_CAMERA, X, poses, (9, 7), 20.0)

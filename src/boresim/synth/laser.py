@@ -142,7 +142,7 @@ def sheet_error_bias(
       the assumed probe's ``d ↦ v_a(R + d) − v_a(R)`` (tabulated on ``n_levels`` depths in
       ``[0, 2d]``, linear interpolation; the curvature of the relation makes that error
       ≈ 1e-5 mm at d = 2 mm). To first order this is ``d·(tilt_depth_ratio − 1)``; the exact
-      form also holds across the field, where the cylinder is seen obliquely (seed 1 probe,
+      form also holds across the field, where the cylinder is seen obliquely (Shao 2018 probe,
       laser-mirror tilt 0.5°: +13.30 µm per mm on the central floor columns of a ring
       groove, +13.32 µm/mm from :func:`~boresim.calib.laser.depth.tilt_depth_ratio` with
       L = R, Z = 80 mm).
@@ -152,7 +152,7 @@ def sheet_error_bias(
       off the wall by ≈ ``−e·Z/(Z·cot β + e)`` (the slope ``s = e/Z`` of the camera ray
       meets the assumed plane); with the depth, ``s`` changes by ``−(cot β′ + s)/Z`` per mm,
       so a groove's depth (floor minus smooth wall at the same columns) carries ≈
-      ``(cot β′ + s)(1 − 2s/cot β) − 1`` per mm (seed 1 probe, 0.5°: offset +1.72 mm,
+      ``(cot β′ + s)(1 − 2s/cot β) − 1`` per mm (Shao 2018 probe, 0.5°: offset +1.72 mm,
       +60 µm per mm of depth, against +13 µm/mm for the relative method).
 
     Stripes are :func:`synthetic_probe_stripe` of the constant-depth walls (exact

@@ -1,4 +1,4 @@
-"""The synthetic camera–projector rig of seed 2 and its board poses (the fringe and
+"""The synthetic camera–projector rig of trapezoid paper and its board poses (the fringe and
 projector tests' set-up; pure numpy)."""
 
 from __future__ import annotations
@@ -11,8 +11,8 @@ from boresim.transforms import euler_xyz_deg, make_T
 
 Array = NDArray[np.float64]
 
-#: Seed 2 Eq. 4: the Basler camera's A and kc (1296×966).
-SEED2_CAMERA = CameraModel.from_params(
+#: Trapezoid paper Eq. 4: the Basler camera's A and kc (1296×966).
+TRAPEZOID_CAMERA = CameraModel.from_params(
     (1296, 966),
     1953.98628,
     1975.60256,
@@ -22,10 +22,10 @@ SEED2_CAMERA = CameraModel.from_params(
 )
 
 
-def seed2_rig(scale: int = 4) -> tuple[CameraModel, CameraModel, Array]:
+def trapezoid_rig(scale: int = 4) -> tuple[CameraModel, CameraModel, Array]:
     """The synthetic camera–projector rig of the tests.
 
-    The seed 2 camera scaled down by ``scale`` (pixel centres kept consistent: a pixel of
+    The trapezoid paper camera scaled down by ``scale`` (pixel centres kept consistent: a pixel of
     the small image covers ``scale × scale`` pixels of the full one), a 1024×768 DMD with
     f = 2000 px and an upward-throw principal point (cy = 700), 120 mm to the camera's right,
     turned 14° towards it and tilted 20° down so that its field covers the camera's view
@@ -35,7 +35,7 @@ def seed2_rig(scale: int = 4) -> tuple[CameraModel, CameraModel, Array]:
     -------
     camera, projector : CameraModel. T_cam_proj : (4, 4).
     """
-    c = SEED2_CAMERA
+    c = TRAPEZOID_CAMERA
     s = float(scale)
     w, h = c.image_size
     cam = CameraModel.from_params(
@@ -51,9 +51,9 @@ def seed2_rig(scale: int = 4) -> tuple[CameraModel, CameraModel, Array]:
     return cam, proj, T
 
 
-#: Board poses (rotation_deg xyz, translation_mm): the first 12 of the seed 2 preset as first
-#: written (copied here so that the tests do not move when the preset is edited).
-SEED2_BOARD_POSES: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = (
+#: Board poses (rotation_deg xyz, translation_mm): the first 12 of the trapezoid paper preset
+#: as first written (copied here so that the tests do not move when the preset is edited).
+TRAPEZOID_BOARD_POSES: tuple[tuple[tuple[float, float, float], tuple[float, float, float]], ...] = (
     ((10.234, 19.87, 3.439), (-32.433, 31.785, 439.598)),
     ((-14.616, 7.0, 6.88), (-31.269, 57.882, 411.287)),
     ((10.453, -11.458, 12.159), (55.85, 62.209, 393.201)),
@@ -69,7 +69,7 @@ SEED2_BOARD_POSES: tuple[tuple[tuple[float, float, float], tuple[float, float, f
 )
 
 
-def seed2_board_pose(i: int) -> Array:
-    """``T_cam_target`` of :data:`SEED2_BOARD_POSES` ``i`` (9×7-square board, 15 mm)."""
-    rot, t = SEED2_BOARD_POSES[i]
+def trapezoid_board_pose(i: int) -> Array:
+    """``T_cam_target`` of :data:`TRAPEZOID_BOARD_POSES` ``i`` (9×7-square board, 15 mm)."""
+    rot, t = TRAPEZOID_BOARD_POSES[i]
     return make_T(euler_xyz_deg(rot), t)

@@ -1,6 +1,6 @@
 """``boresim calibrate camera`` as a workflow: observations read from a dataset or a folder
 of images (corners detected), calibrated by one method or all three, optionally with the
-seed 1 §4.1 hold-out check, and laid out as the result file's payload.
+Shao 2018 §4.1 hold-out check, and laid out as the result file's payload.
 
 :func:`calibrate_camera_dataset` takes :class:`CameraCalibrationOptions` and returns a
 :class:`CameraCalibrationReport`; it raises :class:`~boresim.calib.camera.io.InputError` for input

@@ -1,8 +1,8 @@
 """`boresim calibrate laser`: the laser calibration of a mirror probe from what the rig
 records, with a calibrated camera (docs/calibration.md, laser stripe chain).
 
-- ``light_plane`` frames (the 3D step target) give the light plane by cross-ratio (seed 1
-  §3.3, Eq. 5), with its uncertainty and seed 1 Table 2
+- ``light_plane`` frames (the 3D step target) give the light plane by cross-ratio (Shao 2018
+  §3.3, Eq. 5), with its uncertainty and Shao 2018 Table 2
   (:func:`boresim.calib.laser.dataset.light_plane_dataset`);
 - ``stripe`` frames of the calibration cylinder give the depth–displacement relation (seed
   1 §4.3, :func:`calibrate_laser_dataset`): frames on the smooth bore give the reference

@@ -2,9 +2,9 @@
 or mitsuba.
 
 - :func:`calibrate_zhang` — Zhang's planar method (closed form + LM, 5-parameter Brown).
-- :func:`calibrate_tsai` — Tsai's two-step RAC method (seed 1 Eqs. 1–4).
+- :func:`calibrate_tsai` — Tsai's two-step RAC method (Shao 2018 Eqs. 1–4).
 - :func:`calibrate_opencv` — ``cv2.calibrateCamera``, the peer reference.
-- :func:`calibrate_with_holdout` — the seed 1 hold-out protocol; :func:`solve_pose` — a
+- :func:`calibrate_with_holdout` — the Shao 2018 hold-out protocol; :func:`solve_pose` — a
   view's pose with the intrinsics held fixed.
 
 Scoring against the true camera is in :mod:`boresim.evaluate.camera`; synthetic

@@ -1,5 +1,5 @@
 """Algorithms on observations around a calibration: the pose of a view with the intrinsics
-held fixed (:func:`solve_pose`) and the seed 1 §4.1 hold-out protocol
+held fixed (:func:`solve_pose`) and the Shao 2018 §4.1 hold-out protocol
 (:func:`calibrate_with_holdout`). Scoring against the true camera is in
 :mod:`boresim.evaluate.camera`.
 """
@@ -79,7 +79,7 @@ def calibrate_with_holdout(
     calibrate: Callable[[Observations], Calibration],
     holdout_index: int = -1,
 ) -> tuple[Calibration, Observations]:
-    """Seed 1 §4.1: calibrate on all views but one (default the last: 14 of 15).
+    """Shao 2018 §4.1: calibrate on all views but one (default the last: 14 of 15).
 
     Returns the calibration and the held-out view, for
     :func:`boresim.evaluate.camera.evaluate` (``holdout=``).

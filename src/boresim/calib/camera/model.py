@@ -49,7 +49,7 @@ _IDX = {n: i for i, n in enumerate(INTRINSIC_NAMES)}
 class CalibrationFlags:
     """Which intrinsics a calibration estimates (a fixed one keeps its initial value).
 
-    Defaults follow Bouguet's toolbox (seed 2): zero skew and k3 fixed at 0, the other four
+    Defaults follow Bouguet's toolbox (trapezoid paper): zero skew and k3 fixed at 0, the other four
     Brown coefficients free.
     """
 

@@ -63,5 +63,5 @@ GRID_OUTLIER_MIN_PX = 1.5
 GRID_OUTLIER_FRACTION = 0.05
 
 # --- evaluation ---------------------------------------------------------------------------
-#: Pose solve for the held-out view (seed 1 protocol): Gauss-Newton tolerance.
+#: Pose solve for the held-out view (Shao 2018 protocol): Gauss-Newton tolerance.
 POSE_FTOL = 1e-14

@@ -1,4 +1,4 @@
-"""Tsai's two-step calibration with the radial alignment constraint (RAC), as seed 1 §3.2
+"""Tsai's two-step calibration with the radial alignment constraint (RAC), as Shao 2018 §3.2
 describes it (Eqs. 1–4; Tsai 1987).
 
 Tsai's model: one focal length f, a horizontal scale factor ``sx``, radial distortion k1

@@ -1,4 +1,4 @@
-"""Fringe projection (seed 2; docs/calibration.md): phase decoding, unwrapping, and the
+"""Fringe projection (trapezoid paper; docs/calibration.md): phase decoding, unwrapping, and the
 camera pixel → projector coordinate correspondence. Pure numpy (scipy only for image
 filters); never imports ``render``.
 
@@ -19,7 +19,7 @@ pixel: ``u_p`` for patterns along axis ``x`` (varying across columns), ``v_p`` f
 
 Unwrapping: Gray code (the truncated code names a cell of ``2^s ≤ T/2`` columns, the phase
 picks the period), temporal multi-period (hierarchical: a period covering the DMD, then
-finer ones), or none when the period already covers the DMD (seed 2's six patterns).
+finer ones), or none when the period already covers the DMD (trapezoid paper's six patterns).
 Errors are flagged, not hidden: Gray/phase disagreement beyond the cell half-width plus a
 guard, a coarse/fine disagreement of the temporal hierarchy, and a period-jump check against
 the 8-neighbourhood. Every rejected pixel carries a reason bit in ``flags``.

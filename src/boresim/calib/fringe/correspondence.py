@@ -1,6 +1,6 @@
 """The camera pixel → projector coordinate correspondence: both axes decoded from whatever
 pattern sets were projected and combined (unwrapping by Gray code, temporal periods, or
-none when the period already covers the DMD, as seed 2's six patterns)."""
+none when the period already covers the DMD, as trapezoid paper's six patterns)."""
 
 from __future__ import annotations
 

@@ -4,12 +4,12 @@ observations (stripe centres, step-target dots) with a calibrated camera.
 By topic:
 
 - :mod:`~boresim.calib.laser.plane` — planes, the least-squares plane and its covariance;
-- :mod:`~boresim.calib.laser.crossratio` — seed 1 Eq. 5 on a line;
+- :mod:`~boresim.calib.laser.crossratio` — Shao 2018 Eq. 5 on a line;
 - :mod:`~boresim.calib.laser.lightplane` — control points on the step target and the light
-  plane through them (seed 1 §3.3);
-- :mod:`~boresim.calib.laser.table2` — seed 1 Table 2 (in-plane rows measured);
+  plane through them (Shao 2018 §3.3);
+- :mod:`~boresim.calib.laser.table2` — Shao 2018 Table 2 (in-plane rows measured);
 - :mod:`~boresim.calib.laser.depth` — the relative method's depth–displacement relation
-  (seed 1 §4.3) and the noise floor of a depth;
+  (Shao 2018 §4.3) and the noise floor of a depth;
 - :mod:`~boresim.calib.laser.plateaus` — triangulation through the plane and the plateau
   depths of a stripe by both methods;
 - :mod:`~boresim.calib.laser.dataset` — the rig's datasets read for this chain (stripe
@@ -84,7 +84,7 @@ from boresim.calib.laser.plateaus import (
     triangulate_bore,
 )
 from boresim.calib.laser.table2 import (
-    SEED1_TABLE2_MM,
+    SHAO2018_TABLE2_MM,
     in_plane_rows,
     pairwise_distances,
     table2,
@@ -93,7 +93,7 @@ from boresim.calib.laser.table2 import (
 )
 
 __all__ = [
-    "SEED1_TABLE2_MM",
+    "SHAO2018_TABLE2_MM",
     "ControlPoints",
     "DepthRelation",
     "GrooveFailure",

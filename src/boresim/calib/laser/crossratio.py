@@ -1,4 +1,4 @@
-"""Seed 1 Eq. 5: the cross ratio on a line, and the 1D projective map (image line → row in
+"""Shao 2018 Eq. 5: the cross ratio on a line, and the 1D projective map (image line → row in
 space) that generalises it to more than three feature points."""
 
 from __future__ import annotations
@@ -10,7 +10,7 @@ Array = NDArray[np.float64]
 
 
 def cross_ratio(a: float, b: float, c: float, d: float) -> float:
-    """Seed 1 Eq. 5 on a line: ``(|ac|/|bc|) / (|ad|/|bd|)`` with signed coordinates.
+    """Shao 2018 Eq. 5 on a line: ``(|ac|/|bc|) / (|ad|/|bd|)`` with signed coordinates.
 
     Written for four collinear points by their coordinates along the line; ``c`` is the
     stripe crossing, ``a, b, d`` feature points (``d_{i,j1}, d_{i,j2}, d_{i,j3}``).
@@ -19,7 +19,7 @@ def cross_ratio(a: float, b: float, c: float, d: float) -> float:
 
 
 def position_from_cross_ratio(t_abd: ArrayLike, s_abd: ArrayLike, t_c: float) -> float:
-    """Seed 1 Eq. 5 solved for the crossing: its position along the row in space.
+    """Shao 2018 Eq. 5 solved for the crossing: its position along the row in space.
 
     Parameters
     ----------

@@ -221,7 +221,7 @@ def views_from_dataset(
 
 @dataclass
 class LightPlaneDataset:
-    """The light plane of a dataset's ``light_plane`` frames and seed 1 Table 2.
+    """The light plane of a dataset's ``light_plane`` frames and Shao 2018 Table 2.
 
     Attributes
     ----------
@@ -242,7 +242,7 @@ class LightPlaneDataset:
 
 
 def light_plane_dataset(ds: Any, camera: CameraModel, method: str = "steger") -> LightPlaneDataset:
-    """Light plane of a dataset's ``light_plane`` frames and seed 1 Table 2, from the images,
+    """Light plane of a dataset's ``light_plane`` frames and Shao 2018 Table 2, from the images,
     the nominal target and the calibrated ``camera``.
 
     Frames whose stripe runs along a row (:func:`in_plane_rows`) are the Table-2 check
@@ -271,7 +271,7 @@ def light_plane_dataset(ds: Any, camera: CameraModel, method: str = "steger") ->
         [views[a].rows_object_mm[b] for a, b, _ in rows],
     )
     if rows:
-        # pixel noise of the dots: their PnP reprojection RMS (per axis), else seed 1's 0.1 px
+        # pixel noise of the dots: their PnP reprojection RMS (per axis), else Shao 2018's 0.1 px
         s_px = sig_q / math.sqrt(2.0) if math.isfinite(sig_q) and sig_q > 0 else 0.1
         stds = [table2_std_mm(camera, res.fit, q, s_px) for _, _, q in rows]
         for k, v in t2["distances"].items():

@@ -1,7 +1,7 @@
-"""Groove depth by the relative method (seed 1 §4.3): the depth–displacement relation and
+"""Groove depth by the relative method (Shao 2018 §4.3): the depth–displacement relation and
 the noise floor of a depth.
 
-Probe geometry (seed 1 Fig. 1, docs/geometry.md, :mod:`boresim.optics` for the frames):
+Probe geometry (Shao 2018 Fig. 1, docs/geometry.md, :mod:`boresim.optics` for the frames):
 the camera sees the wall radially through its 45° mirror; the laser sheet leaves its 22.5°
 mirror at β = 45° to the axis. A wall that recedes by a depth d moves the sheet's trace along
 the axis by ``d·cot β`` (= d at 45°), which the camera sees as a displacement of the stripe
@@ -139,7 +139,7 @@ def segment_profile(
 ) -> list[Segment]:
     """Split a profile (N,) at NaN gaps and at jumps larger than ``jump`` into plateaus.
 
-    Each plateau loses ``edge`` columns at both ends (blur and shadows at step walls, seed 1
+    Each plateau loses ``edge`` columns at both ends (blur and shadows at step walls, Shao 2018
     Fig. 4b); plateaus shorter than ``min_len`` after that are dropped.
     """
     x = np.asarray(profile, dtype=np.float64)
@@ -172,7 +172,7 @@ def segment_profile(
 class DepthRelation:
     """``d = Σ_{k=1..K} Σ_{j=0..J} a_kj·Δ^k·ũ^j`` (mm from px), ũ = (u − u_c)/u_s.
 
-    The relation of seed 1 §4.3 with a slow dependence on the image column u: across the
+    The relation of Shao 2018 §4.3 with a slow dependence on the image column u: across the
     field the wall is seen at a varying distance and obliquity (a cylinder), which changes
     the displacement per mm by several % at the image edges (measured); ``u_degree = 0``
     gives one relation for the whole field, as in the paper.
@@ -313,13 +313,13 @@ def calibrate_depth_relation(
     u_degree: int = 0,
     jump_px: float = tol.SEGMENT_JUMP_PX,
 ) -> DepthRelation | GrooveFailure:
-    """The depth–displacement relation from stripes across stepped grooves (seed 1 §4.3).
+    """The depth–displacement relation from stripes across stepped grooves (Shao 2018 §4.3).
 
     Parameters
     ----------
     displacement_profiles : per frame, (W,) displacement ``v − v_ref`` per column (px), NaN
         where there is no stripe.
-    step_depth_mm, n_steps : the staircase (1 mm steps; 4 or 5 of them in seed 1).
+    step_depth_mm, n_steps : the staircase (1 mm steps; 4 or 5 of them in Shao 2018).
     u_degree : degree of the dependence on the column (needs frames that show the steps
         at several columns, e.g. several probe rolls).
 

@@ -1,4 +1,4 @@
-"""Light-plane calibration by cross-ratio invariance on the 3D step target (seed 1 §3.3).
+"""Light-plane calibration by cross-ratio invariance on the 3D step target (Shao 2018 §3.3).
 
 Chain, per view of the step target (geometry in :mod:`boresim.geometry.targets`: rows of
 collinear feature points at known spacing, one row per step face):
@@ -8,7 +8,7 @@ collinear feature points at known spacing, one row per step face):
 2. For each row: fit the image line of its feature points; fit the stripe's image line on
    that step face (stripe points near the row line); their intersection is the image ``c``
    of the control point.
-3. Seed 1 Eq. 5: the cross ratio of three feature points and ``c`` on the image line equals
+3. Shao 2018 Eq. 5: the cross ratio of three feature points and ``c`` on the image line equals
    that of the points in space, which gives ``c``'s position ``s`` along the row in the
    target frame. With more than three points the 1D projective map (image line → row) is
    fitted by least squares (:func:`line_homography`; exactly Eq. 5 for three points).
@@ -21,7 +21,7 @@ collinear feature points at known spacing, one row per step face):
 
 
 The plane fit and its covariance: :mod:`boresim.calib.laser.plane`; the cross ratio:
-:mod:`boresim.calib.laser.crossratio`; seed 1 Table 2: :mod:`boresim.calib.laser.table2`.
+:mod:`boresim.calib.laser.crossratio`; Shao 2018 Table 2: :mod:`boresim.calib.laser.table2`.
 """
 
 from __future__ import annotations
@@ -51,7 +51,7 @@ class StepTargetView:
     Attributes
     ----------
     rows_object_mm : list of (n_j, 3) float64 — feature points of each row, target frame, mm,
-        in order along the row (seed 1: 4 points at 4 mm).
+        in order along the row (Shao 2018: 4 points at 4 mm).
     rows_image_px : list of (n_j, 2) float64 — their pixels, (0, 0) = centre of the
         top-left pixel.
     stripe_px : (M, 2) float64 — stripe centre pixels in this view (any order).
@@ -181,7 +181,7 @@ def control_points(
     *,
     face_half_width: float = 0.35,
 ) -> ControlPoints | LightPlaneFailure:
-    """Control points of every row of every view (seed 1 §3.3, Eq. 5).
+    """Control points of every row of every view (Shao 2018 §3.3, Eq. 5).
 
     Parameters
     ----------
@@ -189,7 +189,7 @@ def control_points(
     camera : calibrated intrinsics (undistortion and pose).
     face_half_width : stripe points within this fraction of the image distance between
         neighbouring row lines are taken as lying on the row's face (the stripe jumps at the
-        step walls, seed 1 Fig. 4b). One-row views need ``StepTargetView`` stripe points
+        step walls, Shao 2018 Fig. 4b). One-row views need ``StepTargetView`` stripe points
         of that face only.
 
     Returns
@@ -248,7 +248,7 @@ def control_points(
                 continue
             pts = st_xy[on_face]
             # the face's extent along the row: its points ± one row length (a face runs
-            # past its first and last feature points; seed 1 Fig. 4)
+            # past its first and last feature points; Shao 2018 Fig. 4)
             t_pts = (pts - c) @ d
             t_xy = (xy - c) @ d
             span = float(np.ptp(t_xy))

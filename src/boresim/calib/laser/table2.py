@@ -1,4 +1,4 @@
-"""Seed 1 Table 2: feature points of rows lying in the light plane, measured through the
+"""Shao 2018 Table 2: feature points of rows lying in the light plane, measured through the
 calibrated model, against the standard and the paper's measurements, with predicted
 standard deviations."""
 
@@ -26,9 +26,9 @@ from boresim.geom import Plane
 Array = NDArray[np.float64]
 
 
-#: Seed 1 Table 2: distances between the feature points A..D measured through the calibrated
+#: Shao 2018 Table 2: distances between the feature points A..D measured through the calibrated
 #: model (standard 4/8/12 mm), mm.
-SEED1_TABLE2_MM = {
+SHAO2018_TABLE2_MM = {
     "AB": (4.0, 4.037),
     "AC": (8.0, 8.069),
     "AD": (12.0, 12.125),
@@ -51,7 +51,7 @@ def pairwise_distances(points_mm: ArrayLike, names: str = "ABCD") -> dict[str, f
 def table2_distances(
     camera: CameraModel, plane: Plane, image_px: ArrayLike, names: str = "ABCD"
 ) -> dict[str, float]:
-    """Seed 1 Table 2: feature points lying in the light plane, measured through the
+    """Shao 2018 Table 2: feature points lying in the light plane, measured through the
     calibrated model (pixel ray ∩ calibrated plane), then their pairwise distances (mm)."""
     return pairwise_distances(triangulate(camera, plane, image_px), names)
 
@@ -59,7 +59,7 @@ def table2_distances(
 def in_plane_rows(
     views: Sequence[StepTargetView], camera: CameraModel, *, face_half_width: float = 0.35
 ) -> list[tuple[int, int, Array]]:
-    """Rows that lie in the light plane: seed 1 Table 2's check views.
+    """Rows that lie in the light plane: Shao 2018 Table 2's check views.
 
     A row lies in the plane when the stripe on its face runs along it (at less than
     ``MIN_CROSSING_ANGLE_DEG``) and through its feature points (RMS distance ≤
@@ -120,12 +120,12 @@ def table2(
     rows_object_mm: Sequence[ArrayLike] | None = None,
     names: str = "ABCD",
 ) -> dict[str, Any]:
-    """Seed 1 Table 2 from in-plane rows (:func:`in_plane_rows`): the distances between
+    """Shao 2018 Table 2 from in-plane rows (:func:`in_plane_rows`): the distances between
     their feature points measured through the calibrated model, averaged over the rows,
     next to the standard and the paper's measurements.
 
     ``rows_object_mm`` (each (n, 3), target frame) gives the standard distances; without
-    it they are seed 1's 4/8/12 mm.
+    it they are Shao 2018's 4/8/12 mm.
 
     Returns
     -------
@@ -141,7 +141,7 @@ def table2(
             standard.update(pairwise_distances(rows_object_mm[i], names))
     dist = {}
     for k, vals in per.items():
-        std_mm, paper = SEED1_TABLE2_MM.get(k, (math.nan, math.nan))
+        std_mm, paper = SHAO2018_TABLE2_MM.get(k, (math.nan, math.nan))
         std_mm = standard.get(k, std_mm)
         m = float(np.mean(vals))
         dist[k] = {

@@ -46,7 +46,7 @@ MIN_LINE_SEPARATION_SIGMA = 4.0
 PLANE_COLLINEAR_RTOL = 1e-3
 #: Fewest control points for a plane with an uncertainty (3 define it, 4 leave a residual).
 MIN_CONTROL_POINTS = 4
-#: Fewest feature points on a row for the cross ratio (seed 1 Eq. 5 needs 3).
+#: Fewest feature points on a row for the cross ratio (Shao 2018 Eq. 5 needs 3).
 MIN_ROW_POINTS = 3
 #: Fewest stripe points on a face to fit the stripe line there.
 MIN_FACE_STRIPE_POINTS = 5
@@ -58,7 +58,7 @@ FACE_STRIPE_INLIER_PX = 1.5
 #: (the cross ratio's crossing moves by δ/sin γ); such a row is a Table-2 check row when the
 #: stripe also lies on its feature points.
 MIN_CROSSING_ANGLE_DEG = 15.0
-#: A row lies in the light plane (seed 1 Table 2 check) when its feature points are within
+#: A row lies in the light plane (Shao 2018 Table 2 check) when its feature points are within
 #: this (px, RMS) of the stripe line on its face.
 ROW_IN_PLANE_PX = 1.0
 #: Feature-point (dark disc) detection: a pixel counts as dark when it is darker than this
@@ -132,7 +132,7 @@ TIE_RMS_FACTOR = 2.0
 TIE_RMS_PX = 0.2
 #: Labellings that tie on geometry are told apart when their dot-shape scores (median
 #: distance of predicted and measured ellipse shapes, :func:`shape_distance`) differ by this
-#: much. Seed 1's nine frames at full, half and quarter size, true and nominal camera: the
+#: much. Shao 2018's nine frames at full, half and quarter size, true and nominal camera: the
 #: right labelling scores ≤ 0.15, the 180°-rotated one ≥ 0.36.
 SHAPE_MARGIN = 0.15
 #: Default plausibility limit of the reprojection RMS (px).

@@ -1,14 +1,15 @@
-"""Projector calibration, camera–projector stereo and triangulation (seed 2; docs/calibration.md).
+"""Projector calibration, camera–projector stereo and triangulation (trapezoid paper;
+docs/calibration.md).
 
 The projector is calibrated as an inverse camera: the checkerboard corners the camera
 detects are carried into the DMD by the fringe correspondence (:mod:`boresim.calib.fringe`),
-so the projector "captures" the board (seed 2 §2.3), and the corner sets go to the camera
+so the projector "captures" the board (trapezoid paper §2.3), and the corner sets go to the camera
 methods of ``boresim.calib`` (own Zhang; OpenCV as the peer). Algorithms on observations
 only; never imports ``render``.
 
 Submodules, by topic:
 
-- :mod:`~boresim.calib.projector.transfer` — corner transfer (seed 2's bilinear
+- :mod:`~boresim.calib.projector.transfer` — corner transfer (trapezoid paper's bilinear
   interpolation, Moreno–Taubin local homographies), the projector's observations and image;
 - :mod:`~boresim.calib.projector.stereo` — the camera–projector pose (own joint bundle
   adjustment, ``cv2.stereoCalibrate`` as the peer);
@@ -16,8 +17,8 @@ Submodules, by topic:
 - :mod:`~boresim.calib.projector.triangulation` — point clouds from a correspondence;
 - :mod:`~boresim.calib.projector.ply` — writing and reading them as PLY.
 
-Elsewhere: the synthetic seed 2 rig is :mod:`boresim.synth.projector`, scoring against truth
-:mod:`boresim.evaluate.projector`, and the dataset-level chains of ``boresim calibrate
+Elsewhere: the synthetic trapezoid paper rig is :mod:`boresim.synth.projector`, scoring
+against truth :mod:`boresim.evaluate.projector`, and the dataset-level chains of ``boresim calibrate
 projector`` and ``boresim reconstruct`` :mod:`boresim.workflows.projector`. Defaults live in
 :mod:`boresim.calib.fringe.tolerances`.
 """

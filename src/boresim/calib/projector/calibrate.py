@@ -82,7 +82,7 @@ def calibrate_projector(
     ----------
     camera_obs : the camera's board corners per view (view ids key ``corrs``).
     corrs : view id → :class:`~boresim.calib.fringe.Correspondence` of that pose.
-    transfer : corner transfer, "homography" (Moreno–Taubin) or "bilinear" (seed 2).
+    transfer : corner transfer, "homography" (Moreno–Taubin) or "bilinear" (trapezoid paper).
     flags : camera intrinsics flags (Bouguet defaults). projector_flags : the projector's
         (default: the same as ``flags``).
     camera_calibration : reuse a camera calibration instead of calibrating here.

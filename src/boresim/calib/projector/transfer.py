@@ -1,10 +1,10 @@
 """Corner transfer: the checkerboard corners the camera detects carried into the DMD by the
 fringe correspondence (:mod:`boresim.calib.fringe`), so the projector "captures" the board
-(seed 2 §2.3).
+(trapezoid paper §2.3).
 
 Two methods:
 
-- ``"bilinear"`` (seed 2): the correspondence maps ``u_p(u, v)``, ``v_p(u, v)`` are
+- ``"bilinear"`` (trapezoid paper): the correspondence maps ``u_p(u, v)``, ``v_p(u, v)`` are
   interpolated bilinearly at the sub-pixel corner. It inherits the phase noise of four
   pixels and the map's curvature between them.
 - ``"homography"`` (Moreno & Taubin 2012, "Simple, accurate, and robust projector-camera
@@ -93,7 +93,7 @@ def transfer_corners(
     ----------
     corners_px : (N, 2) camera pixels (sub-pixel), (0, 0) = centre of the top-left pixel.
     corr : the view's :class:`~boresim.calib.fringe.Correspondence`.
-    method : "bilinear" (seed 2) or "homography" (Moreno–Taubin).
+    method : "bilinear" (trapezoid paper) or "homography" (Moreno–Taubin).
     half_window_px : homography window half-width (camera px; the window is square).
     min_pixels : fewest valid pixels in the window.
     camera : camera model; when given, the homography is fitted in undistorted pixels.
@@ -215,7 +215,7 @@ def projector_observations(
 def projector_image(
     image: ArrayLike, corr: Correspondence, *, fill_sigma_px: float | None = None
 ) -> Array:
-    """The camera image resampled into the projector's view (seed 2's "projector image").
+    """The camera image resampled into the projector's view (trapezoid paper's "projector image").
 
     Each valid camera pixel's value is splatted at its (rounded) DMD pixel and averaged; the
     gaps between splats (a camera pixel covers several DMD pixels when the projector has the

@@ -13,7 +13,7 @@ and each row crosses it) or one column (``scan="cols"``). Every method works in 
 1. Coarse: the profile of each scan line is smoothed with a Gaussian of σ_f and its maximum
    (or, for a grating of ``n_lines`` lines, its ``n_lines`` strongest separated maxima) is
    taken; a line whose peak is not ``MIN_PEAK_SNR`` noise standard deviations above the
-   line's background has no stripe (a gap or a shadow, seed 1 Fig. 4b): its centre is NaN
+   line's background has no stripe (a gap or a shadow, Shao 2018 Fig. 4b): its centre is NaN
    and its flag says :data:`NO_STRIPE`.
 2. Fine, in a band of a few σ_f around the coarse peak only:
 

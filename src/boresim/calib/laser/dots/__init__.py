@@ -1,4 +1,4 @@
-"""The feature dots of seed 1's step target found in a light-plane image alone (no truth).
+"""The feature dots of Shao 2018's step target found in a light-plane image alone (no truth).
 
 :func:`find_step_target_dots` replaces the truth pixels that seeded
 :func:`detect_dots`: a real rig knows the target's design and an
@@ -24,7 +24,7 @@ approximate camera, nothing about where the dots are. Chain:
    solved again. A hypothesis is valid when its reprojection RMS is at most ``max_rms_px``
    and every dot's face (normal ``face_normal``) faces the camera. With fewer complete rows
    than steps, the hypotheses of fewer rows are tried (at least two rows).
-4. **Symmetry.** Seed 1's rows are equally stepped (row k at ``y = k·r, z = −k·h``), so its
+4. **Symmetry.** Shao 2018's rows are equally stepped (row k at ``y = k·r, z = −k·h``), so its
    twelve dots are *coplanar*: a rectangular lattice whose four symmetric labellings (row
    order, point order, both reversed) fit the dots exactly equally well. The two
    reflections turn the faces away from the camera (rejected above); the 180° rotation about
