@@ -2,12 +2,20 @@
 
 from __future__ import annotations
 
+import sys
 from pathlib import Path
 
 import pytest
 
 REPO = Path(__file__).resolve().parent.parent
 SCENES = REPO / "scenes"
+
+# Helper modules shared by the tests (synthetic images, small renders, small sweeps) live in
+# tests/support; pytest's importlib import mode puts no test folder on sys.path, so it is
+# put there once, here.
+SUPPORT = Path(__file__).resolve().parent / "support"
+if str(SUPPORT) not in sys.path:
+    sys.path.insert(0, str(SUPPORT))
 
 
 @pytest.fixture(scope="session")

@@ -2,14 +2,9 @@
 
 from __future__ import annotations
 
-import sys
 from pathlib import Path
 
 import pytest
-
-# check_helpers.py sits beside this file; make it importable whatever pytest's import mode.
-sys.path.insert(0, str(Path(__file__).resolve().parent))
-
 from check_helpers import PRESETS, render_preset
 
 

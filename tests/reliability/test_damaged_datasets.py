@@ -17,7 +17,6 @@ import contextlib
 import io
 import json
 import shutil
-import sys
 from collections.abc import Callable
 from pathlib import Path
 from typing import Any
@@ -29,8 +28,6 @@ import pytest
 from boresim.cli import main
 from boresim.render.pipeline import render_dataset
 from boresim.scene import load_scene, scene_from_dict, scene_to_dict, with_image_scale
-
-sys.path.insert(0, str(Path(__file__).resolve().parents[1]))  # tests/: calib.fringe_data
 
 REPO = Path(__file__).resolve().parents[2]
 SCENES = REPO / "scenes"
@@ -57,7 +54,7 @@ def _scene(name: str, scale: float = 0.25, keep_poses: int | None = None, **over
 @pytest.fixture(scope="module")
 def base(tmp_path_factory: pytest.TempPathFactory, variant: str) -> dict[str, Path]:
     """The good datasets and the good calibration files made from them."""
-    from calib.fringe_data import CAM, PROJ, T_CP, write_fringe_dataset
+    from fringe_data import CAM, PROJ, T_CP, write_fringe_dataset
 
     root = tmp_path_factory.mktemp("good")
     render_dataset(_scene("shao2018_checkerboard", keep_poses=6), root / "cb", variant=variant)

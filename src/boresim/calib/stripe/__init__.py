@@ -25,7 +25,7 @@ and each row crosses it) or one column (``scan="cols"``). Every method works in 
      Hermite interpolation of ``n·∇I`` and its derivative along the line (``refine=
      "hermite"``, default) or by Steger's second-order Taylor step at the nearest pixel
      (``refine="taylor"``, the classic form; its bias grows as (offset)³/s², ~0.015 px at
-     half a pixel for s ≈ 2.9 px, measured in tests/calib/test_stripe.py).
+     half a pixel for s ≈ 2.9 px, measured in tests/calib/stripe/test_stripe.py).
    - ``"steger_full"``: the same estimator with the derivatives filtered over the whole
      frame (the reference the band method is timed against, benchmarks/bench_stripe.py).
    - ``"centroid"``: background-subtracted grey centroid in a window of ±3 stripe std.

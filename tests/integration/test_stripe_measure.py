@@ -3,7 +3,7 @@ depth–displacement relation calibrated on the stepped grooves, then the depths
 1 mm and 2 mm groove arrays by the relative method and by triangulation, scored against
 the as-built features with the noise-derived tolerance (docs/calibration.md). The rig is
 ideal (as built = nominal) and the camera the true one: what is left is the algorithm's
-own error, within the noise. The realistic rig's chain is tests/test_chain.py."""
+own error, within the noise. The realistic rig's chain is tests/integration/test_chain.py."""
 
 from __future__ import annotations
 

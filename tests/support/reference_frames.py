@@ -1,6 +1,6 @@
 """The frames of the stored render reference (tests/render/data/render_reference.npz).
 
-``python tests/render/reference_frames.py`` rewrites the reference from the current code;
+``python tests/support/reference_frames.py`` rewrites the reference from the current code;
 do that only when a change is *meant* to change images or truth, and say so in the commit.
 """
 
@@ -12,7 +12,7 @@ from typing import Any
 import numpy as np
 
 REPO = Path(__file__).resolve().parents[2]
-REFERENCE = Path(__file__).resolve().parent / "data" / "render_reference.npz"
+REFERENCE = Path(__file__).resolve().parents[1] / "render" / "data" / "render_reference.npz"
 SCALE = 0.25
 #: (name, preset, frame index, render seed)
 FRAMES = (("checkerboard", "shao2018_checkerboard", 0, 11), ("stripe", "shao2018_cylinder", 3, 12))

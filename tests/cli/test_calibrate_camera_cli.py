@@ -1,5 +1,5 @@
 """Images → corners → calibration → CLI, on checkerboards drawn exactly through the true
-camera (tests/calib/conftest.py) and written in the dataset layout of docs/chain.md."""
+camera (tests/support/checkerboard_images.py) and written in the dataset layout of docs/chain.md."""
 
 from __future__ import annotations
 
@@ -10,6 +10,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from checkerboard_images import IMAGE_CAMERA, draw_checkerboard, write_checkerboard_dataset
 
 from boresim.calib.camera.detect import GuardedDetector, detect_corners
 from boresim.calib.camera.io import load_observations
@@ -20,8 +21,6 @@ from boresim.camera import CameraModel
 from boresim.cli import main
 from boresim.synth.camera import random_board_poses
 from boresim.transforms import apply
-
-from .conftest import IMAGE_CAMERA, draw_checkerboard, write_checkerboard_dataset
 
 BOARD = (9, 6)  # nx + ny odd: the orientation is fixed by the colours
 SQUARE = 10.0

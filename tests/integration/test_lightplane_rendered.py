@@ -6,7 +6,7 @@ with tolerances tied to the plane-fit bound σ̂²(JᵀJ)⁻¹; Table 2 measured
 
 Scene: ``scenes/shao2018_lightplane.toml`` (the realistic rig: tilted mirrors, machined step
 heights) at 1/2 scale (696×520). The light plane is calibrated with the *true* camera here
-(the algorithm's own error); the chain with a calibrated camera is tests/test_chain.py.
+(the algorithm's own error); the chain with a calibrated camera is tests/integration/test_chain.py.
 """
 
 from __future__ import annotations

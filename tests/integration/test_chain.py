@@ -26,7 +26,7 @@ from boresim.render.pipeline import render_dataset
 from boresim.rig import as_built
 from boresim.scene import Scene, Tolerances, load_scene, with_image_scale
 
-SCENES = Path(__file__).resolve().parents[1] / "scenes"
+SCENES = Path(__file__).resolve().parents[2] / "scenes"
 #: the as-built camera of the half-size rig, with digits no nominal value has
 CAMERA = {
     "camera.fx_px": 985.2390123,

@@ -1,6 +1,6 @@
 """The falsy failures of the stripe and measurement steps share one base, and the rifled-bore
 steps in ``calib/measure/bore_*.py`` work on exact synthetic input (the rendered chain is
-tests/render/test_rifled_measure.py)."""
+tests/integration/test_rifled_measure.py)."""
 
 from __future__ import annotations
 

@@ -7,6 +7,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from checkerboard_images import IMAGE_CAMERA, write_checkerboard_dataset
 
 from boresim.calib.camera import CalibrationFlags
 from boresim.calib.camera.io import InputError
@@ -18,8 +19,6 @@ from boresim.workflows.camera import (
     CameraCalibrationReport,
     calibrate_camera_dataset,
 )
-
-from .conftest import IMAGE_CAMERA, write_checkerboard_dataset
 
 BOARD = (9, 6)
 SQUARE = 10.0

@@ -1,4 +1,4 @@
-"""Test helpers of the calibration tests: a synthetic checkerboard image writer.
+"""Synthetic checkerboard images and datasets for the camera-calibration tests.
 
 :func:`draw_checkerboard` renders a board through the *true* CameraModel exactly: every
 pixel is supersampled (ss × ss sub-pixel rays from ``CameraModel.rays``, i.e. the exact
@@ -15,7 +15,6 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
-import pytest
 from numpy.typing import NDArray
 
 from boresim.calib.camera.observations import board_points
@@ -161,8 +160,3 @@ def make_writer(
 IMAGE_CAMERA = CameraModel.from_params(
     (640, 480), 820.0, 818.0, 322.4, 236.9, dist=(-0.12, 0.09, 0.0008, -0.0005, 0.0)
 )
-
-
-@pytest.fixture(scope="session")
-def image_camera() -> CameraModel:
-    return IMAGE_CAMERA

@@ -8,6 +8,7 @@ from __future__ import annotations
 from pathlib import Path
 
 import numpy as np
+from checkerboard_images import draw_checkerboard, make_writer
 
 from boresim.calib import fringe as F
 from boresim.calib.camera.observations import board_points
@@ -15,8 +16,6 @@ from boresim.geom import Plane
 from boresim.synth import fringe as SF
 from boresim.synth import projector as SP
 from boresim.transforms import apply, euler_xyz_deg, rotvec
-
-from .conftest import draw_checkerboard, make_writer
 
 CAM, PROJ, T_CP = SP.trapezoid_rig(4)
 BOARD = (8, 6)

@@ -29,7 +29,7 @@ from boresim.scene import (
     scene_to_dict,
 )
 
-REPO = Path(__file__).resolve().parents[1]
+REPO = Path(__file__).resolve().parents[2]
 SCENES = REPO / "scenes"
 
 PRESETS = sorted(SCENES.glob("*.toml"))

@@ -13,14 +13,13 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fringe_data import write_fringe_dataset
 
 from boresim.calib import fringe as F
 from boresim.calib import projector as PJ
 from boresim.geom import Plane
 from boresim.synth import projector as SP
 from boresim.workflows import projector as WP
-
-from .fringe_data import write_fringe_dataset
 
 
 @pytest.fixture(scope="module")

@@ -7,12 +7,11 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from fringe_data import CAM, PROJ, T_CP, write_fringe_dataset
 
 from boresim.calib.failure import Failure
 from boresim.calib.projector import TRANSFER_METHODS, read_ply
 from boresim.workflows import projector as WP
-
-from .fringe_data import CAM, PROJ, T_CP, write_fringe_dataset
 
 
 @pytest.fixture(scope="module")
