@@ -1,5 +1,6 @@
-"""The falsy failure object of calibration and measurement steps (STYLE.md): an estimator
-that cannot do its job returns one instead of raising, so sweeps count failures."""
+"""The falsy failure object of calibration and measurement steps: an estimator that cannot
+do its job returns one instead of raising (docs/decisions.md), so sweeps count failures and
+callers test ``if not result``."""
 
 from __future__ import annotations
 

@@ -28,10 +28,10 @@ from numpy.typing import NDArray
 
 from boresim.camera import CameraModel
 from boresim.render import profile
-from boresim.render.camera import render_pixels
 from boresim.render.common import diffuse, mitsuba_mesh, sampler_for
 from boresim.render.frames import FrameSpec, RenderedFrame
 from boresim.render.radiometry import radiance_to_photons
+from boresim.render.sensor import render_pixels
 from boresim.scene import Checkerboard, Lighting, Scene
 from boresim.transforms import apply
 
@@ -318,7 +318,7 @@ class CheckerboardSource:
 
     def scene_dict(self, scene: Scene, spec: FrameSpec, mi: Any) -> dict[str, Any]:
         """The Mitsuba scene of one frame (world frame = camera frame, mm)."""
-        from boresim.render.camera import sensor_dict
+        from boresim.render.sensor import sensor_dict
 
         board = self._board(scene)
         T = scene.trajectory.target_poses[spec.params["pose_index"]].matrix()

@@ -400,9 +400,9 @@ class FringeSource:
         return np.asarray(val, dtype=np.float32)
 
     def render(self, scene: Scene, spec: FrameSpec, variant: str) -> RenderedFrame:
-        from boresim.render.camera import sensor_dict
         from boresim.render.common import diffuse, mitsuba_mesh, sampler_for
         from boresim.render.radiometry import WHITE_WAVELENGTH_NM, radiance_to_photons
+        from boresim.render.sensor import sensor_dict
         from boresim.render.variant import set_variant
 
         proj = self._projector(scene)

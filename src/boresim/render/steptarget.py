@@ -228,10 +228,10 @@ class StepTargetSource:
         ]
 
     def render(self, scene: Scene, spec: FrameSpec, variant: str) -> RenderedFrame:
-        from boresim.render.camera import sensor_dict
         from boresim.render.common import diffuse, mitsuba_mesh, sampler_for
         from boresim.render.laser_sheet import camera_coverage, laser_projector, laser_texture
         from boresim.render.radiometry import radiance_to_photons
+        from boresim.render.sensor import sensor_dict
         from boresim.render.variant import set_variant
 
         t = scene.target

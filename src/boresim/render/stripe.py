@@ -24,10 +24,10 @@ from boresim import optics as P
 from boresim.geom import clip_halfspace
 from boresim.render import profile
 from boresim.render.bore_surface import bore_mesh, builtin_mesh_tolerance_mm, nominal_radius_mm
-from boresim.render.camera import render_pixels
 from boresim.render.common import RenderError
 from boresim.render.frames import FrameSpec, RenderedFrame
 from boresim.render.laser_sheet import LaserTexture, camera_coverage, laser_projector, laser_texture
+from boresim.render.sensor import render_pixels
 from boresim.render.stripe_truth import StationOptics, station_optics, stripe_truth, view_window
 from boresim.scene import CalibrationCylinder, Laser, Probe, Scene
 from boresim.transforms import Array, apply
@@ -231,8 +231,8 @@ class StripeSource:
         spp: int,
     ) -> dict[str, Any]:
         """The unfolded Mitsuba scene of one frame (world = bore frame, mm)."""
-        from boresim.render.camera import sensor_dict
         from boresim.render.common import diffuse, mitsuba_mesh, sampler_for
+        from boresim.render.sensor import sensor_dict
 
         assert scene.probe is not None
         Tb = optics.T_bore_probe

@@ -14,7 +14,7 @@ PLANE_Z_MM = 500.0
 def _render_positions(cam, T_world_cam, plane_T, *, centre_rays, spp=1, refl=None, seed=0):
     import mitsuba as mi
 
-    from boresim.render.camera import sensor_dict
+    from boresim.render.sensor import sensor_dict
 
     # A plane (mm) at z = 500 in the camera frame, mapped by plane_T. The rectangle is kept
     # small (700 mm half-width): Mitsuba intersects in the shape's local frame in float32,
@@ -116,7 +116,7 @@ def test_thin_lens_focus_plane(variant):
 
 
 def test_sensor_dict_films_are_float32_box(variant):
-    from boresim.render.camera import sensor_dict
+    from boresim.render.sensor import sensor_dict
 
     d = sensor_dict(distorted_camera(), np.eye(4), 4)
     assert d["film"]["component_format"] == "float32"
