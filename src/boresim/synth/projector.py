@@ -7,19 +7,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boresim.camera import CameraModel
+from boresim.synth.camera import TRAPEZOID_CAMERA
 from boresim.transforms import euler_xyz_deg, make_T
 
 Array = NDArray[np.float64]
-
-#: Trapezoid paper Eq. 4: the Basler camera's A and kc (1296×966).
-TRAPEZOID_CAMERA = CameraModel.from_params(
-    (1296, 966),
-    1953.98628,
-    1975.60256,
-    442.81141,
-    143.97243,
-    dist=(-0.44429, 0.48021, 0.00267, 0.00165, 0.0),
-)
 
 
 def trapezoid_rig(scale: int = 4) -> tuple[CameraModel, CameraModel, Array]:

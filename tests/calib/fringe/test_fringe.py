@@ -5,7 +5,7 @@ Figures pinned here are docs/anchors.md (trapezoid vs blur; N-step phase CRLB).
 
 from __future__ import annotations
 
-import importlib.util
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -17,6 +17,7 @@ from boresim.geom import Plane
 from boresim.synth import fringe as SF
 from boresim.synth import projector as SP
 
+REPO = Path(__file__).resolve().parents[3]
 T = 32.0
 TRAP_BLUR_ANCHOR = {1.0: 0.04, 2.0: 0.16, 3.0: 0.22}  # % of period RMS, docs/anchors.md
 
@@ -25,20 +26,35 @@ def _wrap(e: np.ndarray) -> np.ndarray:
     return (e + 0.5) % 1.0 - 0.5
 
 
-@pytest.mark.skipif(
-    importlib.util.find_spec("boresim.render.fringe") is None, reason="render.fringe not present"
-)
-def test_patterns_agree_with_renderer() -> None:
-    """calib mirrors render's pattern functions (calib may not import render)."""
-    from boresim import patterns as R
+def test_rendered_textures_are_the_decoders_pattern_stacks() -> None:
+    """Every frame the renderer projects is, texel by texel, the entry of the pattern stack
+    the decoder reads at that index (one definition in boresim.patterns; this pins the
+    renderer's frame list — kind, axis, index, period — to the decoder's stack order)."""
+    from boresim.render.fringe import FringeSource, pattern_frames, projector_texture
+    from boresim.scene import load_scene
 
-    x = np.random.default_rng(0).uniform(-0.5, 1023.5, 5000)
-    for k in range(3):
-        np.testing.assert_array_equal(F.trapezoid(x, T, k), R.trapezoid(x, T, k))
-    for k in range(4):
-        np.testing.assert_allclose(F.sinusoid(x, T, k, 4), R.sinusoid(x, T, k, 4), atol=1e-15)
-    for b in range(10):
-        np.testing.assert_array_equal(F.gray_bit(x, b, 10), R.gray_bit(x, b, 10))
+    scene = load_scene(REPO / "scenes" / "trapezoid_projector_camera.toml")
+    proj = scene.projector
+    assert proj is not None
+    src = FringeSource(oversample=1)
+    tex = projector_texture(proj, 1)
+    checked = set()
+    for ps in proj.patterns:
+        for fr in pattern_frames(ps):
+            img = src.texture(proj, fr, ps.n_bits)
+            if fr["kind"] in ("white", "black"):
+                continue
+            x = tex.u_p if fr["axis"] == "x" else tex.v_p
+            if fr["kind"] == "trapezoidal":
+                stack = F.trapezoid_patterns(x, fr["period_px"])
+            elif fr["kind"] == "sinusoidal":
+                stack = F.sinusoid_patterns(x, fr["period_px"], fr["count"])
+            else:
+                stack = F.gray_code_patterns(x, ps.n_bits)
+            want = (stack[fr["index"]] * tex.inside).astype(np.float32)
+            np.testing.assert_array_equal(img, want)
+            checked.add((fr["kind"], fr["axis"]))
+    assert len(checked) == 6  # three kinds, two axes
 
 
 @settings(max_examples=30, deadline=None)
