@@ -611,6 +611,21 @@ def test_a_damaged_truth_keeps_the_result_and_refuses_only_the_score(
     rc, err = run("score", base["laser"], lp, base["cyl"])
     assert rc == 2 and "cannot score" in err, err
 
+    fr = tmp_path / "fringe"
+    shutil.copytree(base["fringe"], fr, ignore=shutil.ignore_patterns(".lock"))
+    for npz in (fr / "truth").glob("*.npz"):
+        npz.write_bytes(npz.read_bytes()[: npz.stat().st_size // 2])
+    for argv, out in (
+        (("calibrate", "projector", fr, "-o", tmp_path / "p.json"), tmp_path / "p.json"),
+        (
+            ("reconstruct", fr, "--calibration", base["projector"], "-o", tmp_path / "c.ply"),
+            tmp_path / "c.ply",
+        ),
+    ):
+        rc, err = run(*argv)
+        assert rc == 2 and "not scored" in err and "damaged truth arrays" in err, (argv, err)
+        assert "Traceback" not in err and out.stat().st_size > 0
+
 
 def test_check_reports_every_damaged_frame_without_a_traceback(
     base: dict[str, Path], tmp_path: Path

@@ -144,10 +144,15 @@ def _score(rep: Any, result: Any, dataset: str) -> tuple[Any, Any]:
 
     if not (rep.ok and (scored := score_if_truth(result, dataset, show=False))):
         return None, None
+    from boresim.errors import DatasetError, UsageError
     from boresim.evaluate.projector import compare_calibration
     from boresim.evaluate.truth import open_truth
 
-    comparison = compare_calibration(scored.section, rep.calibration.corrs, open_truth(dataset))
+    try:
+        truth = open_truth(dataset)
+        comparison = compare_calibration(scored.section, rep.calibration.corrs, truth)
+    except DatasetError as err:  # a damaged truth file: the result stays, its score is refused
+        raise UsageError(f"{result} written, not scored in full: {err}") from None
     return comparison, scored.path
 
 

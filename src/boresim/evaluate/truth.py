@@ -10,6 +10,7 @@ rendered (``scene``), the true camera (``camera``) and per-frame true metadata
 from __future__ import annotations
 
 import json
+import zipfile
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -53,8 +54,13 @@ class Truth:
         path = self.root / str(meta.get("arrays", ""))
         if not path.is_file():
             raise TruthError(f"{path}: no truth arrays for frame {meta!r}")
-        with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:  # no handle left
-            return {k: z[k] for k in z.files}  # open when a damaged file fails to load
+        try:
+            with open(path, "rb") as fh, np.load(fh, allow_pickle=False) as z:  # no handle
+                return {k: z[k] for k in z.files}  # left open when a damaged file fails
+        except (OSError, EOFError, ValueError, KeyError, zipfile.BadZipFile) as err:
+            raise TruthError(
+                f"{path}: damaged truth arrays ({type(err).__name__}: {err})"
+            ) from None
 
     @property
     def part(self) -> dict[str, Any] | None:
