@@ -32,7 +32,7 @@ from boresim.calib.laser import dots as D
 from boresim.calib.laser.dots import detect_dots
 from boresim.camera import CameraModel
 
-PRESET = Path(__file__).resolve().parents[2] / "scenes" / "shao2018_lightplane.toml"
+PRESET = Path(__file__).resolve().parents[3] / "scenes" / "shao2018_lightplane.toml"
 SCALE = 0.25
 #: Sensor read noise (DN) of the preset: 10 e⁻ at 0.064 DN/e⁻ (the dark-background floor).
 READ_NOISE_DN = 0.64
