@@ -15,6 +15,7 @@ from pathlib import Path
 import numpy as np
 
 from boresim.calib import laser as G
+from boresim.calib.laser import tolerances as tol
 from boresim.calib.measure import bore as B
 from boresim.dataset import open_dataset
 from boresim.evaluate.truth import open_truth
@@ -72,7 +73,7 @@ def test_rifled_bore_measurement_on_rendered_scan(tmp_path: Path, variant: str) 
     # groove depth and diameter (wear) per station, against the CAD
     assert len(m.stations) == 3
     for st in m.stations:
-        assert st.sigma_depth_mm < 0.5 * G.tol.DEPTH_MODEL_FLOOR_MM  # noise well below floor
+        assert st.sigma_depth_mm < 0.5 * tol.DEPTH_MODEL_FLOOR_MM  # noise well below floor
         assert abs(st.depth_mm - st.truth_depth_mm) <= st.depth_tol_mm, st.to_dict()
         err_d = 2 * (st.land_radius_mm - st.truth_land_mm)
         assert abs(err_d) <= st.diameter_tol_mm, st.to_dict()
