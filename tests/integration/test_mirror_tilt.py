@@ -113,20 +113,21 @@ def measured(tmp_path_factory: pytest.TempPathFactory, variant: str) -> dict[str
     # nominal frames through the rig's plane (exact: no tilt), tilted frames through their
     # own true plane (the last test); the others replace it
     fn, ft = G.stripe_frames_profiles(dn, camera), G.stripe_frames_profiles(dt, camera, true_tilted)
-    cal, ref, steps = calibrate_laser_dataset(fn, G.part_info(dn).part)
+    run = calibrate_laser_dataset(fn, G.part_info(dn).part)
+    cal = run.calibration
     assert isinstance(cal, G.LaserCalibration), getattr(cal, "reason", "")
-    assert len(ref) == 1 and len(steps) == 3
+    assert len(run.reference_frames) == 1 and len(run.step_frames) == 3
     # the operator: nominal relation and plane; the reference stripe re-taken on the smooth
     # bore with the probe as it is (the tilted probe's first frame)
-    assert G.feature_at(G.part_features(dt), ft[0]["z_mm"], 0.0)["id"] == "bore"
-    operator = dataclasses.replace(cal, v_ref_px=ft[0]["v"])
-    view_nominal: ProbeView = fn[0]["view"]
+    assert G.feature_at(G.part_features(dt), ft[0].z_mm, 0.0)["id"] == "bore"
+    operator = dataclasses.replace(cal, v_ref_px=ft[0].v)
+    view_nominal: ProbeView = fn[0].view
     noise = dn.noise_model
     feats = G.part_features(dn)
     grooves_n = [s for s in score_plateaus(fn, cal, feats, noise) if "groove" in s.feature]
     grooves_t = [s for s in score_plateaus(ft, operator, feats, noise) if "groove" in s.feature]
     # predictions from the exact sheet geometry (station-independent for constant depths)
-    pred = {d: sheet_error_bias(view_nominal, ft[0]["view"], d) for d in (0.0, 1.0, 2.0)}
+    pred = {d: sheet_error_bias(view_nominal, ft[0].view, d) for d in (0.0, 1.0, 2.0)}
     return {
         "frames_t": ft,
         "operator": operator,
@@ -167,16 +168,16 @@ def test_triangulation_with_nominal_plane_is_biased_as_predicted(
     measured: dict[str, Any],
 ) -> None:
     pred, ft = measured["pred"], measured["frames_t"]
-    by_id = {f["frame"]["id"]: f for f in ft}
+    by_id = {f.frame["id"]: f for f in ft}
     plane = measured["view_nominal"].plane_cam
     ref = ft[0]
-    ref_view = dataclasses.replace(ref["view"], plane_cam=plane)
+    ref_view = dataclasses.replace(ref.view, plane_cam=plane)
     for s in measured["grooves_t"]:
         f, p = by_id[s.frame], s.plateau
         cols = np.arange(p.start, p.stop)
-        wrong = dataclasses.replace(f["view"], plane_cam=plane)
-        r, _, _ = G.cylindrical(G.triangulate_bore(wrong, np.stack([cols, f["v"][cols]], 1)))
-        r0, _, _ = G.cylindrical(G.triangulate_bore(ref_view, np.stack([cols, ref["v"][cols]], 1)))
+        wrong = dataclasses.replace(f.view, plane_cam=plane)
+        r, _, _ = G.cylindrical(G.triangulate_bore(wrong, np.stack([cols, f.v[cols]], 1)))
+        r0, _, _ = G.cylindrical(G.triangulate_bore(ref_view, np.stack([cols, ref.v[cols]], 1)))
         floor, wall = float(np.median(r)) - R, float(np.median(r0)) - R
         _, b_floor = pred[s.nominal_mm].at(cols)
         _, b_wall = pred[0.0].at(cols)

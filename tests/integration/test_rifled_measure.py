@@ -95,12 +95,14 @@ def test_rifled_bore_measurement_on_rendered_scan(tmp_path: Path, variant: str) 
     assert abs(float(np.median(w.land_mm)) - feats["land_width_mm"]) <= w.tol_mm
 
     # defects: the pit is under a stripe and found on its footprint; the crack is not covered
-    rows = {r["id"]: r for r in m.defects}
+    rows = {r.id: r for r in m.defects}
     pit = rows["pit1"]
-    assert pit["covered_points"] > 0 and pit["found"], pit
-    assert pit["outside_footprint_mm"] <= 0.1, pit
-    assert abs(pit["measured_depth_mm"] - 0.3) <= 0.02, pit
-    assert rows["crack1"]["covered_points"] == 0 and not rows["crack1"]["found"]
-    if rows["scratch1"]["covered_points"] > 0:
-        assert rows["scratch1"]["found"], rows["scratch1"]
+    assert pit.covered_points > 0 and pit.candidate is not None, pit
+    assert pit.found and pit.to_dict()["found"] is True
+    assert pit.candidate.outside_footprint_mm <= 0.1, pit
+    assert abs(pit.candidate.depth_mm - 0.3) <= 0.02, pit
+    assert rows["crack1"].covered_points == 0 and not rows["crack1"].found
+    assert "measured_z_mm" not in rows["crack1"].to_dict()
+    if rows["scratch1"].covered_points > 0:
+        assert rows["scratch1"].found, rows["scratch1"]
     assert [c for c in m.candidates if c.match is None] == []

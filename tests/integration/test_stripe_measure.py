@@ -54,9 +54,10 @@ def test_groove_depths_on_rendered_cylinder(tmp_path: Path, variant: str) -> Non
     camera = open_truth(tmp_path / "ds").camera_model()
     frames = G.stripe_frames_profiles(ds, camera)  # the rig's plane: exact on the ideal rig
     assert len(frames) == len(STATIONS)
-    cal, ref, steps = calibrate_laser_dataset(frames, G.part_info(ds).part)
+    run = calibrate_laser_dataset(frames, G.part_info(ds).part)
+    cal = run.calibration
     assert isinstance(cal, G.LaserCalibration), getattr(cal, "reason", "")
-    assert len(ref) == 1 and len(steps) == 3
+    assert len(run.reference_frames) == 1 and len(run.step_frames) == 3
     assert cal.relation.residual_mm < tol.DEPTH_MODEL_FLOOR_MM
     scores = score_plateaus(frames, cal, G.part_features(ds), ds.noise_model)
     grooves = {s.feature: s for s in scores if "groove" in s.feature}

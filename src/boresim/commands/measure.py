@@ -14,7 +14,10 @@ arguments and prints the report.
 from __future__ import annotations
 
 import argparse
-from typing import Any
+from typing import TYPE_CHECKING, Any
+
+if TYPE_CHECKING:
+    from boresim.calib.laser.dataset import StripeFrame
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -178,7 +181,7 @@ def _print_cylinder(m: Any) -> None:
     con.print(t)
 
 
-def _plot_cylinder(out: Any, frames: list[Any], scores: list[Any]) -> None:
+def _plot_cylinder(out: Any, frames: list[StripeFrame], scores: list[Any]) -> None:
     """measure.png of a calibration cylinder: depth deviations, one stripe profile."""
     import matplotlib
     import numpy as np
@@ -203,9 +206,9 @@ def _plot_cylinder(out: Any, frames: list[Any], scores: list[Any]) -> None:
     if frames:
         f = max(
             frames,
-            key=lambda f: int(np.isfinite(f["v"]).sum()) * (np.nanmax(f["v"]) - np.nanmin(f["v"])),
+            key=lambda f: int(np.isfinite(f.v).sum()) * (np.nanmax(f.v) - np.nanmin(f.v)),
         )
-        ax[1].plot(f["v"], lw=0.8, label=f"{f['frame']['id']} measured")
+        ax[1].plot(f.v, lw=0.8, label=f"{f.frame['id']} measured")
         ax[1].invert_yaxis()
         ax[1].set(xlabel="column u (px)", ylabel="stripe v (px)", title="stripe profile")
         ax[1].legend(fontsize=7)

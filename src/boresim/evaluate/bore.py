@@ -51,8 +51,8 @@ def score_bore(payload: dict[str, Any], truth: Truth) -> dict[str, Any]:
         "kind": "measurement",
         "part": "rifled_bore",
         "stations": stations,
-        "defects": defects,
-        "defects_found": sum(bool(d["found"]) for d in defects),
+        "defects": [d.to_dict() for d in defects],
+        "defects_found": sum(d.found for d in defects),
         "defects_total": len(defects),
         "false_alarms": sum(c.match is None for c in cands),
     }

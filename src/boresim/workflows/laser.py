@@ -25,6 +25,7 @@ import numpy as np
 
 from boresim.calib.laser.dataset import (
     LightPlaneDataset,
+    StripeFrame,
     light_plane_dataset,
     part_info,
     stripe_frames_profiles,
@@ -48,17 +49,34 @@ def _section_at(sections: Sequence[dict[str, Any]], z: float, margin: float = 2.
     return None
 
 
+@dataclass
+class DepthRelationRun:
+    """The depth relation of one calibration-cylinder dataset
+    (:func:`calibrate_laser_dataset`).
+
+    Attributes
+    ----------
+    calibration : the calibration, or its falsy failure.
+    reference_frames : the frames on the smooth bore (their median stripe is the reference).
+    step_frames : the frames on stepped groove sections (they calibrate the relation).
+    """
+
+    calibration: LaserCalibration | GrooveFailure
+    reference_frames: list[StripeFrame]
+    step_frames: list[StripeFrame]
+
+
 def calibrate_laser_dataset(
-    frames: Sequence[dict[str, Any]],
+    frames: Sequence[StripeFrame],
     part: dict[str, Any],
     *,
     u_degree: int | None = None,
-) -> tuple[LaserCalibration | GrooveFailure, list[dict[str, Any]], list[dict[str, Any]]]:
+) -> DepthRelationRun:
     """The depth–displacement relation from the stripe frames of a calibration cylinder.
 
     Parameters
     ----------
-    frames : :func:`stripe_frames_profiles` output.
+    frames : the stripe frames (:func:`stripe_frames_profiles`).
     part : the scene's ``part`` (sections with their ``start_mm``, ``length_mm``, kind).
     u_degree : column dependence of the relation (default 2 with ≥ 3 step frames, else 0).
 
@@ -69,47 +87,48 @@ def calibrate_laser_dataset(
 
     Returns
     -------
-    (calibration or falsy failure, reference frames, step frames)
+    :class:`DepthRelationRun`: the calibration (or its falsy failure) with the reference and
+    step frames.
     """
     sections = part.get("sections", [])
-    smooth = [
-        f for f in frames if np.isfinite(f["z_mm"]) and _section_at(sections, f["z_mm"]) is None
-    ]
+    smooth = [f for f in frames if np.isfinite(f.z_mm) and _section_at(sections, f.z_mm) is None]
     stepped = [
         f
         for f in frames
-        if np.isfinite(f["z_mm"])
-        and (s := _section_at(sections, f["z_mm"])) is not None
+        if np.isfinite(f.z_mm)
+        and (s := _section_at(sections, f.z_mm)) is not None
         and s.get("kind") == "stepped"
     ]
     if not smooth:
-        return (
+        return DepthRelationRun(
             GrooveFailure("no frame on the smooth bore for the reference stripe"),
             smooth,
             stepped,
         )
     if not stepped:
-        return GrooveFailure("no frame on a stepped groove section"), smooth, stepped
-    vs = np.array([f["v"] for f in smooth])
+        return DepthRelationRun(
+            GrooveFailure("no frame on a stepped groove section"), smooth, stepped
+        )
+    vs = np.array([f.v for f in smooth])
     v_ref = np.full(vs.shape[1], np.nan)
     some = np.isfinite(vs).any(axis=0)
     v_ref[some] = np.nanmedian(vs[:, some], axis=0)
-    secs = [_section_at(sections, f["z_mm"]) for f in stepped]
+    secs = [_section_at(sections, f.z_mm) for f in stepped]
     n_steps = max(int(s.get("n_steps", 4)) for s in secs)
     step = float(secs[0].get("step_depth_mm", 1.0))
     ud = u_degree if u_degree is not None else (2 if len(stepped) >= 3 else 0)
-    rel = calibrate_depth_relation([f["v"] - v_ref for f in stepped], step, n_steps, u_degree=ud)
+    rel = calibrate_depth_relation([f.v - v_ref for f in stepped], step, n_steps, u_degree=ud)
     if not isinstance(rel, DepthRelation):
-        return rel, smooth, stepped
+        return DepthRelationRun(rel, smooth, stepped)
     cal = LaserCalibration(
         rel,
         v_ref,
-        [f["frame"]["id"] for f in smooth],
-        [f["frame"]["id"] for f in stepped],
+        [f.frame["id"] for f in smooth],
+        [f.frame["id"] for f in stepped],
         n_steps,
         step,
     )
-    return cal, smooth, stepped
+    return DepthRelationRun(cal, smooth, stepped)
 
 
 # --------------------------------------------------------------------------- the command
@@ -136,17 +155,6 @@ class LaserOptions:
     dataset_paths: Sequence[str]
     method: str = "steger"
     u_degree: int | None = None
-
-
-@dataclass
-class DepthRelationRun:
-    """The depth relation of one calibration-cylinder dataset
-    (:func:`calibrate_laser_dataset`): the calibration or its falsy failure, and the smooth
-    bore (reference) and stepped-groove frames it used."""
-
-    calibration: LaserCalibration | GrooveFailure
-    reference_frames: list[dict[str, Any]]
-    step_frames: list[dict[str, Any]]
 
 
 @dataclass
@@ -235,10 +243,9 @@ def calibrate_laser(opts: LaserOptions) -> LaserReport:
     if cyl_sets:
         ds = cyl_sets[0]
         frames = stripe_frames_profiles(ds, opts.camera, plane, opts.method)
-        cal, smooth, stepped = calibrate_laser_dataset(
-            frames, part_info(ds).part, u_degree=opts.u_degree
-        )
-        report.depth_relation = DepthRelationRun(cal, smooth, stepped)
+        run = calibrate_laser_dataset(frames, part_info(ds).part, u_degree=opts.u_degree)
+        report.depth_relation = run
+        cal = run.calibration
         if isinstance(cal, LaserCalibration):
             payload["depth_relation"] = {
                 "ok": True,
@@ -246,7 +253,7 @@ def calibrate_laser(opts: LaserOptions) -> LaserReport:
                 "plane": "calibrated" if plane is not None else "nominal (rig.json)",
                 **cal.to_dict(),
                 "stripes_v_px": {
-                    f["frame"]["id"]: [None if v != v else round(float(v), 5) for v in f["v"]]
+                    f.frame["id"]: [None if v != v else round(float(v), 5) for v in f.v]
                     for f in frames
                 },
             }

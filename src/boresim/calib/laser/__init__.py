@@ -33,6 +33,7 @@ from boresim.calib.laser.crossratio import (
 from boresim.calib.laser.dataset import (
     LightPlaneDataset,
     PartInfo,
+    StripeFrame,
     feature_at,
     features_of,
     light_plane_dataset,
@@ -107,6 +108,7 @@ __all__ = [
     "PlateauDepth",
     "Segment",
     "StepTargetView",
+    "StripeFrame",
     "apply_line_homography",
     "calibrate_depth_relation",
     "calibrate_light_plane",

@@ -13,7 +13,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
@@ -30,6 +30,9 @@ from boresim.camera import CameraModel
 from boresim.geom import Plane
 from boresim.optics import ProbeView
 from boresim.scene import Laser, Probe, ProbePose, StepTarget
+
+if TYPE_CHECKING:
+    from boresim.calib.stripe import StripeExtraction
 
 Array = P.Array
 
@@ -137,23 +140,43 @@ def rig_view(
     return ProbeView(camera, plane_cam, P.T_bore_probe(pose) @ T_probe_cam, radius_mm)
 
 
+@dataclass(frozen=True, eq=False)
+class StripeFrame:
+    """One stripe frame's stripe, extracted and placed on the part
+    (:func:`stripe_frames_profiles`).
+
+    Attributes
+    ----------
+    frame : the frame's frames.json entry (``id``, ``stage``, ``exposure_s``, ...).
+    v : (W,) float64 — the stripe centre's row per image column (px), NaN where none.
+    z_mm : median bore-frame z of the stripe's points (mm), NaN when it has none.
+    result : the extraction — :class:`~boresim.calib.stripe.StripeCentres`, or the falsy
+        :class:`~boresim.calib.stripe.StripeFailure` (then ``v`` is all NaN).
+    view : the probe view the stripe is triangulated through (:func:`rig_view`).
+    """
+
+    frame: dict[str, Any]
+    v: Array
+    z_mm: float
+    result: StripeExtraction
+    view: ProbeView
+
+
 def stripe_frames_profiles(
     ds: Any, camera: CameraModel, plane_cam: Plane | None = None, method: str = "steger"
-) -> list[dict[str, Any]]:
+) -> list[StripeFrame]:
     """Extract the stripe of every stripe frame: v per column and its bore z, triangulated
     through ``camera``, ``plane_cam`` (default: the rig's nominal plane) and the probe at
     the commanded station (:func:`rig_view`).
 
-    Returns one dict per frame: ``frame``, ``v`` (W,) px, ``z_mm`` (median bore z of the
-    stripe, NaN if none), ``result`` (the :class:`~boresim.calib.stripe.StripeCentres` or
-    failure), ``view``.
+    Returns one :class:`StripeFrame` per frame, in frames.json order.
     """
     from boresim.calib.stripe import StripeCentres, extract_stripe, noise_floor_dn
 
     plane = plane_cam if plane_cam is not None else rig_plane_cam(ds)
     T_probe_cam, radius = rig_probe(ds)
     noise = ds.noise_model
-    out = []
+    out: list[StripeFrame] = []
     for f in ds.of_kind("stripe"):
         img = ds.image(f)
         nf = noise_floor_dn(img, noise, float(f.get("exposure_s", 0.01)))
@@ -166,7 +189,7 @@ def stripe_frames_profiles(
         if ok.any():
             _, _, zz = cylindrical(triangulate_bore(view, np.stack([np.nonzero(ok)[0], v[ok]], 1)))
             z = float(np.median(zz))
-        out.append({"frame": f, "v": v, "z_mm": z, "result": res, "view": view})
+        out.append(StripeFrame(f, v, z, res, view))
     return out
 
 

@@ -56,7 +56,7 @@ from boresim.calib import laser as G
 from boresim.calib.measure.bore_defects import DefectCandidate, find_defects
 from boresim.calib.measure.bore_levels import StationLevels, station_levels
 from boresim.calib.measure.bore_profile import FrameProfile, frame_profile
-from boresim.calib.measure.bore_truth import match_defects, truth_radius
+from boresim.calib.measure.bore_truth import DefectMatch, match_defects, truth_radius
 from boresim.calib.measure.bore_twist import (
     Helix,
     Widths,
@@ -92,7 +92,7 @@ class BoreMeasurement:
     widths: Widths
     stations: list[StationLevels]
     candidates: list[DefectCandidate]
-    defects: list[dict[str, Any]]
+    defects: list[DefectMatch]
     truth: BoreReference
     points_bore_mm: Array
     twist_search_rad_per_mm: float = math.nan
@@ -126,7 +126,7 @@ class BoreMeasurement:
             },
             "stations": [s.to_dict() for s in self.stations],
             "candidates": [asdict(c) for c in self.candidates],
-            "defects": self.defects,
+            "defects": [d.to_dict() for d in self.defects],
             "n_points": len(self.points_bore_mm),
             "twist_search_rad_per_mm": self.twist_search_rad_per_mm,
         }
@@ -137,7 +137,7 @@ def _median(a: Array) -> float:
 
 
 def measure_rifled_bore(
-    frames: Sequence[dict[str, Any]],
+    frames: Sequence[G.StripeFrame],
     design: dict[str, Any],
     noise: dict[str, Any],
     features: dict[str, Any] | None = None,
@@ -146,7 +146,7 @@ def measure_rifled_bore(
 
     Parameters
     ----------
-    frames : items of :func:`boresim.calib.laser.dataset.stripe_frames_profiles`.
+    frames : the stripe frames (:func:`boresim.calib.laser.dataset.stripe_frames_profiles`).
     design : the design values the measurement may use: ``n_grooves``, ``caliber_mm``
         (nominal land diameter; widths are arcs on its radius) — the scene's ``part``.
     noise : camera.json ``noise_model`` (stripe CRLB per column).
@@ -183,7 +183,7 @@ def measure_rifled_bore(
         )
     stations = station_levels(profiles, radius_of)
     cands: list[DefectCandidate] = []
-    defects: list[dict[str, Any]] = []
+    defects: list[DefectMatch] = []
     if isinstance(helix, Helix) and len(widths.groove_mm):
         gang = _median(widths.groove_mm) / R
         cands = find_defects(profiles, helix, n, gang, stations, (0.0, L))

@@ -57,14 +57,14 @@ class FrameProfile:
         return bool(np.isfinite(self.levels_mm[1]))
 
 
-def _sigma_r(entry: dict[str, Any], noise: dict[str, Any], cols: NDArray[np.int64]) -> float:
+def _sigma_r(entry: G.StripeFrame, noise: dict[str, Any], cols: NDArray[np.int64]) -> float:
     """Per-point radius std (mm): σ_v·Z/(f·cot β) — one stripe position (docs/anchors.md)."""
-    res, view = entry["result"], entry["view"]
+    res, view = entry.result, entry.view
     if not res or len(cols) == 0:
         return math.nan
     sv = G.stripe_sigma_px(res, noise, cols)
     X = view.plane_cam.intersect_rays(
-        view.camera.rays(np.stack([cols.astype(float), entry["v"][cols]], 1))
+        view.camera.rays(np.stack([cols.astype(float), entry.v[cols]], 1))
     )
     Z = float(np.nanmedian(X[:, 2]))
     pl_b = view.plane_cam.transformed(view.T_bore_cam, "bore")
@@ -136,23 +136,23 @@ def _edge(
 
 
 def frame_profile(
-    entry: dict[str, Any],
+    entry: G.StripeFrame,
     noise: dict[str, Any],
     z_range: tuple[float, float] = (-math.inf, math.inf),
 ) -> FrameProfile | None:
     """Unwrap and segment one frame's stripe (step 2 of :mod:`boresim.calib.measure.bore`).
 
-    ``entry`` is one item of :func:`boresim.calib.laser.dataset.stripe_frames_profiles`; points
+    ``entry`` is one :class:`~boresim.calib.laser.dataset.StripeFrame`; points
     outside ``z_range`` (the part, mm) less :data:`DEFECT_END_MARGIN_MM` are dropped. None
     when fewer than :data:`MIN_SEGMENT_COLUMNS` stripe points remain.
     """
-    v = entry["v"]
+    v = entry.v
     cols = np.nonzero(np.isfinite(v))[0]
-    fr = entry["frame"]
+    fr = entry.frame
     pose = fr.get("stage") or {}  # the commanded stage position (frames.json)
     if len(cols) < MIN_SEGMENT_COLUMNS:
         return None
-    p = G.triangulate_bore(entry["view"], np.stack([cols.astype(float), v[cols]], 1))
+    p = G.triangulate_bore(entry.view, np.stack([cols.astype(float), v[cols]], 1))
     r, th, z = G.cylindrical(p)
     # the sheet runs off the part's end faces: keep the wall only
     inside = (z >= z_range[0] + DEFECT_END_MARGIN_MM) & (z <= z_range[1] - DEFECT_END_MARGIN_MM)

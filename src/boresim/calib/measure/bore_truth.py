@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from dataclasses import dataclass
 from typing import Any
 
 import numpy as np
@@ -43,12 +44,90 @@ def _covered(d: dict[str, Any], profiles: Sequence[FrameProfile]) -> int:
     )
 
 
+@dataclass(frozen=True)
+class MatchedCandidate:
+    """The defect candidate matched to a true defect, against that defect.
+
+    Attributes
+    ----------
+    z_mm, azimuth_deg, depth_mm : the candidate's position (bore frame; deg) and depth.
+    dz_mm, darc_mm : its offset from the true defect along z and along the wall (arc on
+        the defect's surface radius), mm.
+    outside_footprint_mm : its distance outside the true footprint (0 inside;
+        :func:`footprint_distance_mm`).
+    n_points : stripe points in the candidate.
+    """
+
+    z_mm: float
+    azimuth_deg: float
+    depth_mm: float
+    dz_mm: float
+    darc_mm: float
+    outside_footprint_mm: float
+    n_points: int
+
+
+@dataclass(frozen=True)
+class DefectMatch:
+    """One true defect of features.json next to the candidate matched to it.
+
+    Attributes
+    ----------
+    id, kind : the defect's features.json id and kind (pit, scratch, crack).
+    z_mm, azimuth_deg, depth_mm : its true position (bore frame; deg) and depth.
+    on : the surface it is on (features.json ``on``; None when not given).
+    covered_points : stripe points inside its footprint (0 when scored without profiles).
+    candidate : the matched candidate, None when the defect was not found.
+    """
+
+    id: str
+    kind: str
+    z_mm: float
+    azimuth_deg: float
+    depth_mm: float
+    on: str | None
+    covered_points: int
+    candidate: MatchedCandidate | None = None
+
+    @property
+    def found(self) -> bool:
+        """Whether a candidate was matched to the defect."""
+        return self.candidate is not None
+
+    def to_dict(self) -> dict[str, Any]:
+        """The row of measure.json's and the score's ``defects``: the defect, ``found``, and
+        the candidate's ``measured_*`` values and offsets when found."""
+        row: dict[str, Any] = {
+            "id": self.id,
+            "kind": self.kind,
+            "z_mm": self.z_mm,
+            "azimuth_deg": self.azimuth_deg,
+            "depth_mm": self.depth_mm,
+            "on": self.on,
+            "covered_points": self.covered_points,
+            "found": self.found,
+        }
+        c = self.candidate
+        if c is not None:
+            row.update(
+                measured_z_mm=c.z_mm,
+                measured_azimuth_deg=c.azimuth_deg,
+                measured_depth_mm=c.depth_mm,
+                dz_mm=c.dz_mm,
+                darc_mm=c.darc_mm,
+                outside_footprint_mm=c.outside_footprint_mm,
+                n_points=c.n_points,
+            )
+        return row
+
+
 def match_defects(
     cands: list[DefectCandidate],
     truth: Sequence[dict[str, Any]],
     profiles: Sequence[FrameProfile],
-) -> list[dict[str, Any]]:
-    """Match candidates to features.json defects; one dict per true defect (found or not)."""
+) -> list[DefectMatch]:
+    """Match candidates to features.json defects; one :class:`DefectMatch` per true defect
+    (found or not). A matched candidate gets the defect's id (``match``) and its offsets."""
     out = []
     for d in truth:
         R = float(d["surface_radius_mm"])
@@ -59,24 +138,15 @@ def match_defects(
             dist = math.hypot(c.z_mm - d["z_mm"], darc)
             if dist < ext + DEFECT_MERGE_MM and dist < bd and c.match is None:
                 best, bd = c, dist
-        row = {
-            "id": d["id"],
-            "kind": d["kind"],
-            "z_mm": d["z_mm"],
-            "azimuth_deg": math.degrees(d["azimuth_rad"]),
-            "depth_mm": d["depth_mm"],
-            "on": d.get("on"),
-            "covered_points": _covered(d, profiles),
-            "found": best is not None,
-        }
+        matched: MatchedCandidate | None = None
         if best is not None:
             best.match = str(d["id"])
             best.dz_mm = best.z_mm - d["z_mm"]
             best.darc_mm = float(np.angle(np.exp(1j * (best.theta_rad - d["azimuth_rad"])))) * R
-            row.update(
-                measured_z_mm=best.z_mm,
-                measured_azimuth_deg=math.degrees(best.theta_rad),
-                measured_depth_mm=best.depth_mm,
+            matched = MatchedCandidate(
+                z_mm=best.z_mm,
+                azimuth_deg=math.degrees(best.theta_rad),
+                depth_mm=best.depth_mm,
                 dz_mm=best.dz_mm,
                 darc_mm=best.darc_mm,
                 outside_footprint_mm=float(
@@ -84,7 +154,18 @@ def match_defects(
                 ),
                 n_points=best.n_points,
             )
-        out.append(row)
+        out.append(
+            DefectMatch(
+                id=d["id"],
+                kind=d["kind"],
+                z_mm=d["z_mm"],
+                azimuth_deg=math.degrees(d["azimuth_rad"]),
+                depth_mm=d["depth_mm"],
+                on=d.get("on"),
+                covered_points=_covered(d, profiles),
+                candidate=matched,
+            )
+        )
     return out
 
 

@@ -18,6 +18,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from boresim.calib.laser import tolerances as tol
 from boresim.calib.laser.dataset import (
+    StripeFrame,
     feature_at,
     part_features,
     stripe_frames_profiles,
@@ -31,7 +32,6 @@ from boresim.calib.laser.depth import (
 from boresim.calib.laser.plateaus import PlateauDepth, plateau_depths, triangulate_bore
 from boresim.camera import CameraModel
 from boresim.geom import Plane
-from boresim.optics import ProbeView
 
 Array = NDArray[np.float64]
 
@@ -85,7 +85,7 @@ class DepthScore:
 
 
 def score_plateaus(
-    frames: Sequence[dict[str, Any]],
+    frames: Sequence[StripeFrame],
     calibration: LaserCalibration | None,
     features: dict[str, Any] | None,
     noise_model: dict[str, Any],
@@ -94,8 +94,7 @@ def score_plateaus(
     noise-derived tolerance of each (docs/anchors.md)."""
     out = []
     for f in frames:
-        v = f["v"]
-        view: ProbeView = f["view"]
+        v, view = f.v, f.view
         rel = calibration.relation if calibration is not None else None
         ref = calibration.v_ref_px if calibration is not None else None
         for p in plateau_depths(v, ref, rel, view):
@@ -103,7 +102,7 @@ def score_plateaus(
                 continue
             feat = feature_at(features, p.z_mm, p.theta_rad)
             cols = np.arange(p.start, p.stop)
-            sv = stripe_sigma_px(f["result"], noise_model, cols) if f["result"] else math.nan
+            sv = stripe_sigma_px(f.result, noise_model, cols) if f.result else math.nan
             X = view.plane_cam.intersect_rays(
                 view.camera.rays(np.stack([cols.astype(float), v[cols]], 1))
             )
@@ -118,7 +117,7 @@ def score_plateaus(
             sh = depth_sigma_mm(sv, Z, f_px, beta, p.n) if np.isfinite(sv) else math.nan
             out.append(
                 DepthScore(
-                    f["frame"]["id"],
+                    f.frame["id"],
                     str(feat["id"]),
                     feat.get("section"),
                     p,
@@ -138,13 +137,13 @@ class CylinderMeasurement:
 
     Attributes
     ----------
-    frames : :func:`stripe_frames_profiles` output (for plots).
+    frames : the stripe frames (:func:`stripe_frames_profiles`; for plots).
     scores : per plateau, both methods against the CAD depth (:class:`DepthScore`).
     points_bore_mm : (N, 3) float64 — every stripe column triangulated, bore frame, mm.
     calibration_frames : ids of the frames the laser calibration was made on.
     """
 
-    frames: list[dict[str, Any]]
+    frames: list[StripeFrame]
     scores: list[DepthScore]
     points_bore_mm: Array
     calibration_frames: set[str]
@@ -169,10 +168,10 @@ def measure_cylinder(
     scores = score_plateaus(frames, calibration, part_features(ds), ds.noise_model)
     cloud = []
     for f in frames:
-        v = f["v"]
+        v = f.v
         ok = np.isfinite(v)
         if ok.any():
-            cloud.append(triangulate_bore(f["view"], np.stack([np.nonzero(ok)[0], v[ok]], 1)))
+            cloud.append(triangulate_bore(f.view, np.stack([np.nonzero(ok)[0], v[ok]], 1)))
     pts = np.concatenate(cloud) if cloud else np.zeros((0, 3))
     cal_frames = set(calibration.calibration_frames) if calibration is not None else set()
     return CylinderMeasurement(frames, scores, pts, cal_frames)
