@@ -308,7 +308,7 @@ def _detect_worker(conn: Any) -> None:
 
 def _send_quietly(conn: Any, job: Any) -> None:
     """Send a job to the worker; a worker killed meanwhile is not an error here."""
-    with contextlib.suppress(BrokenPipeError, EOFError, OSError):
+    with contextlib.suppress(EOFError, OSError, TypeError, ValueError):  # a closed pipe
         conn.send(job)
 
 
@@ -324,6 +324,7 @@ class GuardedDetector:
         self.timeout_s = float(timeout_s)
         self._proc: Any = None
         self._conn: Any = None
+        self._sender: Any = None
 
     def _ensure(self) -> Any:
         if self._proc is None:
@@ -345,7 +346,8 @@ class GuardedDetector:
         # the image may not fit in the pipe's buffer: sending blocks until the worker reads,
         # so it runs beside the wait, not before it
         job = (np.asarray(image), tuple(inner_corners))
-        threading.Thread(target=_send_quietly, args=(conn, job), daemon=True).start()
+        self._sender = threading.Thread(target=_send_quietly, args=(conn, job), daemon=True)
+        self._sender.start()
         if conn.poll(self.timeout_s):
             try:
                 status, value = conn.recv()
@@ -374,8 +376,10 @@ class GuardedDetector:
         if self._proc.is_alive():
             self._proc.kill()
             self._proc.join()
+        if self._sender is not None:  # its send fails on the dead worker's pipe and returns
+            self._sender.join(timeout=5.0)
         self._conn.close()
-        self._proc = self._conn = None
+        self._proc = self._conn = self._sender = None
 
     def __enter__(self) -> GuardedDetector:
         return self
