@@ -19,6 +19,8 @@ import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 REPO = Path(__file__).resolve().parent.parent
 
 # Shao 2018 Table 1 errors; trapezoid paper gives no calibration errors, only its toolbox's values.
@@ -37,6 +39,7 @@ def main() -> None:
     from boresim.calib.camera import calibrate_camera, calibrate_with_holdout
     from boresim.calib.camera.io import load_observations
     from boresim.evaluate.camera import evaluate
+    from boresim.evaluate.truth import open_truth
     from boresim.render.checkerboard import CheckerboardSource
     from boresim.render.pipeline import render_dataset
     from boresim.scene import load_scene, with_image_scale
@@ -56,14 +59,20 @@ def main() -> None:
         loaded = load_observations(out / key)
         obs = loaded.observations
         t_detect = time.perf_counter() - t0
-        truth = scene.camera.model()
+        dataset_truth = open_truth(out / key)
+        truth = dataset_truth.camera_model()  # the as-built camera the images were made with
         print(
             f"\n== {preset}: {scene.camera.name}, {scene.camera.image_size[0]}x"
             f"{scene.camera.image_size[1]}, {len(report.rendered)} frames rendered in "
             f"{t_render:.1f} s ({report.variant}); boards found in {obs.n_views} of "
             f"{len(scene.trajectory.target_poses)}, detection {t_detect:.1f} s"
         )
-        worst = max((f.truth_rms_px or 0.0) for f in loaded.frames)
+        worst = max(
+            float(
+                np.sqrt(np.mean(np.sum((q - dataset_truth.arrays(v)["corners_px"]) ** 2, axis=1)))
+            )
+            for v, q in zip(obs.view_ids, obs.image_points, strict=True)
+        )
         print(f"   detected vs true corners: worst image RMS {worst:.3f} px")
         head = (
             f"{'':8}{'true':>12}"
