@@ -4,7 +4,7 @@
   projects the target, Gaussian noise σ per axis is added; no render). ``trials`` Monte
   Carlo draws per task; per algorithm the bias, std and RMSE of fx, fy, cx, cy over the
   trials and their Cramér–Rao bound σ²(JᵀJ)⁻¹ at the truth for that method's free
-  parameters (:func:`boresim.calib.crlb`).
+  parameters (:func:`boresim.calib.camera.crlb`).
 - ``stripe_synthetic``: stripe centres on one exact synthetic stripe image
   (:func:`boresim.synth.stripe.synthetic_stripe_image`, white noise A/snr); statistics over
   its scan lines against the bound of a sampled Gaussian profile.

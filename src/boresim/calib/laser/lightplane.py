@@ -14,7 +14,7 @@ collinear feature points at known spacing, one row per step face):
    fitted by least squares (:func:`line_homography`; exactly Eq. 5 for three points).
 4. Control point in the target frame ``X_0 + s·e_row``, in the camera frame through the
    view's pose ``T_cam_target`` (given, or solved from all feature points of the view with
-   the calibrated intrinsics, :func:`boresim.calib.solve_pose`).
+   the calibrated intrinsics, :func:`boresim.calib.camera.solve_pose`).
 5. Least-squares plane through the control points of all views (SVD); collinear points
    (one view only: the rows of a step target are parallel and coplanar, so their crossings
    with any plane lie on one line) are a failure with the reason.
@@ -154,7 +154,7 @@ def target_pose(camera: CameraModel, object_mm: ArrayLike, image_px: ArrayLike) 
 
     The feature points of a step target are coplanar although not on z = 0 (every row lies
     on the plane through the step edges), which makes the 3D DLT start of
-    :func:`boresim.calib.solve_pose` degenerate: coplanar points are first mapped to a frame
+    :func:`boresim.calib.camera.solve_pose` degenerate: coplanar points are first mapped to a frame
     whose z = 0 plane holds them, solved as a planar target, and mapped back.
     """
     from boresim.calib.camera.holdout import solve_pose
