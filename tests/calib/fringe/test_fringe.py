@@ -34,8 +34,18 @@ def test_rendered_textures_are_the_decoders_pattern_stacks() -> None:
     from boresim.scene import load_scene
 
     scene = load_scene(REPO / "scenes" / "trapezoid_projector_camera.toml")
-    proj = scene.projector
-    assert proj is not None
+    assert scene.projector is not None
+    # a quarter-size DMD with some distortion: the texture grid is then cheap and not trivial
+    proj = scene.projector.model_copy(
+        update={
+            "resolution": (256, 192),
+            "fx_px": 500.0,
+            "fy_px": 500.0,
+            "cx_px": 128.0,
+            "cy_px": 175.0,
+            "dist": (-0.05, 0.01, 0.0, 0.0, 0.0),
+        }
+    )
     src = FringeSource(oversample=1)
     tex = projector_texture(proj, 1)
     checked = set()
