@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import os
 import sys
 from pathlib import Path
 
@@ -34,3 +35,17 @@ def variant() -> str:
         pytest.skip(f"no Mitsuba variant runs here: {err}")
     set_variant(v)
     return v
+
+
+#: The real camera images (read-only) the real-data tests run on: the folder the
+#: ``BORESIM_REALDATA`` environment variable names, by default ``shared/realdata`` beside the
+#: checkout (where CI puts it).
+REALDATA = Path(os.environ.get("BORESIM_REALDATA", REPO.parent / "shared" / "realdata"))
+
+
+@pytest.fixture(scope="session")
+def realdata() -> Path:
+    """The real-image folder; a clear failure (not a skip) when it is not there."""
+    if not REALDATA.is_dir():
+        pytest.fail(f"no real images at {REALDATA}: set BORESIM_REALDATA to the realdata folder")
+    return REALDATA

@@ -160,3 +160,45 @@ def make_writer(
 IMAGE_CAMERA = CameraModel.from_params(
     (640, 480), 820.0, 818.0, 322.4, 236.9, dist=(-0.12, 0.09, 0.0008, -0.0005, 0.0)
 )
+
+
+def draw_circle_grid(
+    camera: CameraModel,
+    T_cam_target: Array,
+    target: Any,
+    radius_mm: float,
+    *,
+    ss: int = 3,
+    dark: float = 0.08,
+    light: float = 0.9,
+    background: float = 0.35,
+    margin_mm: float = 15.0,
+) -> Array:
+    """Noise-free (H, W) image in [0, 1] of a circle grid (a ``TargetSpec`` of circles or
+    asym-circles; radius below half the spacing) on a light board reaching ``margin_mm``
+    beyond the circles, exact through the camera model."""
+    d = _subpixel_rays(_key(camera), ss)
+    R, t = T_cam_target[:3, :3], T_cam_target[:3, 3]
+    n = R[:, 2]
+    with np.errstate(divide="ignore", invalid="ignore"):
+        s = (n @ t) / (d @ n)
+    xy = (d * s[..., None] - t) @ R[:, :2]
+    X = target.object_points()
+    lo = X[:, :2].min(axis=0) - margin_mm
+    hi = X[:, :2].max(axis=0) + margin_mm
+    on_board = np.all((xy >= lo) & (xy <= hi), axis=-1) & (s > 0)
+    # the only circle a point can be in: its row's (radius < spacing / 2), then its column's
+    sp = target.spacing_mm
+    asym = target.kind == "asym-circles"
+    with np.errstate(invalid="ignore"):
+        i = np.round(xy[..., 1] / sp)
+        shift = (np.mod(i, 2) * sp) if asym else 0.0
+        step = 2.0 * sp if asym else sp
+        j = np.round((xy[..., 0] - shift) / step)
+        cx, cy = j * step + shift, i * sp
+        inside = (i >= 0) & (i < target.rows) & (j >= 0) & (j < target.cols)
+        in_circle = inside & ((xy[..., 0] - cx) ** 2 + (xy[..., 1] - cy) ** 2 <= radius_mm**2)
+    val = np.where(on_board, np.where(in_circle, dark, light), background)
+    h, w = camera.image_size[1], camera.image_size[0]
+    out: Array = val.reshape(h, ss, w, ss).mean(axis=(1, 3))
+    return out

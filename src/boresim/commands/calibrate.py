@@ -28,6 +28,15 @@ if TYPE_CHECKING:
 _INTR_ROWS = ("fx", "fy", "cx", "cy", "skew", "k1", "k2", "p1", "p2", "k3")
 
 
+def _target(text: str) -> Any:
+    from boresim.calib.camera.targets import TargetSpec, TargetSpecError
+
+    try:
+        return TargetSpec.parse(text)
+    except TargetSpecError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
 def _board(text: str) -> tuple[int, int]:
     try:
         nx, ny = (int(v) for v in text.lower().split("x"))
@@ -55,10 +64,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
         help="camera intrinsics from checkerboard views",
         description="Camera intrinsics from checkerboard views.",
     )
-    cam.add_argument("dataset", help="dataset folder, or a folder of images with --board")
+    cam.add_argument(
+        "dataset", help="dataset folder, or a folder of images with --target (or --board)"
+    )
     cam.add_argument("--method", choices=("zhang", "tsai", "opencv", "all"), default="zhang")
     cam.add_argument("-o", "--output", required=True, help="RESULT.json (written atomically)")
     cam.add_argument("--yaml", help="OpenCV FileStorage YAML (default: next to RESULT.json)")
+    cam.add_argument(
+        "--target",
+        dest="target_spec",
+        type=_target,
+        metavar="SPEC",
+        help="target of a folder of images: chessboard:9x6:25mm (inner corners), "
+        "circles:7x7:15mm or asym-circles:4x11:20mm (docs/calibration.md)",
+    )
     cam.add_argument("--board", type=_board, help="inner corners NXxNY (e.g. 10x7)")
     cam.add_argument("--square-mm", type=float, help="square side in mm")
     cam.add_argument("--estimate-k3", action="store_true", help="estimate k3 (default fixed 0)")
@@ -148,6 +167,8 @@ def _camera_options(args: argparse.Namespace) -> CameraCalibrationOptions:
 
     if (args.board is None) != (args.square_mm is None):
         raise UsageError("--board and --square-mm go together")
+    if args.target_spec is not None and args.board is not None:
+        raise UsageError("give --target or --board/--square-mm, not both")
     if args.square_mm is not None and args.square_mm <= 0:
         raise UsageError("--square-mm must be positive")
     flags = CalibrationFlags(
@@ -160,6 +181,7 @@ def _camera_options(args: argparse.Namespace) -> CameraCalibrationOptions:
         method=args.method,
         board=args.board,
         square_mm=args.square_mm,
+        target=args.target_spec,
         flags=flags,
         principal_point=args.principal_point,
         holdout=args.holdout,
@@ -200,6 +222,13 @@ def _print(report: CameraCalibrationReport, written: list[str], scored: Scored |
     if ok:
         evals, truth = (scored.evaluations, scored.true_camera) if scored else ({}, None)
         con.print(_table(ok, report.holdout_checks, evals, truth))
+        for m, cv in report.split_half.items():
+            a, b = cv.rms_px
+            con.print(
+                f"  {m}: split-half cross-validation, held-out RMS {a:.4f} / {b:.4f} px "
+                f"(calibrated on {cv.n_views[0]} / {cv.n_views[1]} views: "
+                f"{cv.fit_rms_px[0]:.4f} / {cv.fit_rms_px[1]:.4f} px)"
+            )
         for m, r in ok.items():
             for note in r.notes:
                 con.print(f"  {m}: {note}")

@@ -18,11 +18,12 @@ from typing import Any
 
 from boresim.calib.camera import METHODS, CalibrationFlags, calibrate_camera, calibrate_with_holdout
 from boresim.calib.camera import tolerances as tol
-from boresim.calib.camera.holdout import solve_pose
+from boresim.calib.camera.holdout import SplitHalf, solve_pose, split_half
 from boresim.calib.camera.io import LoadedObservations, load_observations
 from boresim.calib.camera.model import rms
 from boresim.calib.camera.observations import Observations
 from boresim.calib.camera.result import Calibration, CalibrationFailure, CalibrationResult
+from boresim.calib.camera.targets import TargetSpec
 from boresim.provenance import result_header
 
 
@@ -45,6 +46,7 @@ class CameraCalibrationOptions:
     method: str = "zhang"
     board: tuple[int, int] | None = None
     square_mm: float | None = None
+    target: TargetSpec | None = None
     flags: CalibrationFlags = field(default_factory=CalibrationFlags)
     principal_point: tuple[float, float] | None = None
     holdout: int | None = None
@@ -76,6 +78,8 @@ class CameraCalibrationReport:
         :class:`~boresim.calib.camera.result.CalibrationFailure`.
     holdout_checks : per successful method, its :class:`HoldoutCheck` (hold-out runs only).
     holdout : the held-out view (None when no check was made).
+    split_half : per successful method, its split-half cross-validation (folders of real
+        images, which have no truth to be scored against; six views or more).
     """
 
     dataset: Path
@@ -83,6 +87,7 @@ class CameraCalibrationReport:
     results: dict[str, Calibration]
     holdout_checks: dict[str, HoldoutCheck] = field(default_factory=dict)
     holdout: Observations | None = None
+    split_half: dict[str, SplitHalf] = field(default_factory=dict)
 
     @property
     def primary(self) -> CalibrationResult | None:
@@ -142,6 +147,7 @@ def calibrate_camera_dataset(options: CameraCalibrationOptions) -> CameraCalibra
         board=options.board,
         square_mm=options.square_mm,
         timeout_s=options.timeout_s,
+        target=options.target,
     )
     obs = loaded.observations
     report = CameraCalibrationReport(options.dataset, loaded, {})
@@ -160,4 +166,9 @@ def calibrate_camera_dataset(options: CameraCalibrationOptions) -> CameraCalibra
             res.info["holdout_view"] = check.view
             report.holdout_checks[m] = check
             report.holdout = held
+        if isinstance(res, CalibrationResult) and loaded.images is not None:
+            cv = split_half(obs, cal)
+            if isinstance(cv, SplitHalf):
+                res.info["split_half"] = cv.to_dict()
+                report.split_half[m] = cv
     return report

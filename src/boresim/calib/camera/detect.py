@@ -31,7 +31,7 @@ from __future__ import annotations
 import contextlib
 import logging
 import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -291,8 +291,9 @@ def _grid_outliers(c: Array, nx: int, ny: int, limit_px: float) -> NDArray[np.bo
 
 
 def _detect_worker(conn: Any) -> None:
-    """The worker loop of :class:`GuardedDetector`: ``(image, inner_corners)`` in, a
-    :data:`Detection` out (or the exception it raised); ``None`` or a closed pipe ends it."""
+    """The worker loop of :class:`GuardedDetector`: ``(detector, image, target)`` in, the
+    detector's :data:`Detection` out (or the exception it raised); ``None`` or a closed pipe
+    ends it."""
     while True:
         try:
             job = conn.recv()
@@ -300,8 +301,9 @@ def _detect_worker(conn: Any) -> None:
             return
         if job is None:
             return
+        fn, image, target = job
         try:
-            conn.send(("ok", detect_corners(*job)))
+            conn.send(("ok", fn(image, target)))
         except Exception as err:  # raised again in the caller
             conn.send(("error", err))
 
@@ -338,14 +340,21 @@ class GuardedDetector:
             self._proc, self._conn = proc, parent
         return self._conn
 
-    def __call__(self, image: NDArray[Any], inner_corners: tuple[int, int]) -> Detection:
+    def __call__(
+        self,
+        image: NDArray[Any],
+        target: Any,
+        detector: Callable[[NDArray[Any], Any], Detection] | None = None,
+    ) -> Detection:
+        """``detector(image, target)`` in the worker (default :func:`detect_corners` with
+        ``target`` the inner corners); a module-level function, as it is sent by name."""
         import threading
 
         conn = self._ensure()
         t0 = time.perf_counter()
         # the image may not fit in the pipe's buffer: sending blocks until the worker reads,
         # so it runs beside the wait, not before it
-        job = (np.asarray(image), tuple(inner_corners))
+        job = (detector or detect_corners, np.asarray(image), target)
         self._sender = threading.Thread(target=_send_quietly, args=(conn, job), daemon=True)
         self._sender.start()
         if conn.poll(self.timeout_s):

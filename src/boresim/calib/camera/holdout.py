@@ -1,12 +1,14 @@
 """Algorithms on observations around a calibration: the pose of a view with the intrinsics
-held fixed (:func:`solve_pose`) and the Shao 2018 §4.1 hold-out protocol
-(:func:`calibrate_with_holdout`). Scoring against the true camera is in
-:mod:`boresim.evaluate.camera`.
+held fixed (:func:`solve_pose`), the Shao 2018 §4.1 hold-out protocol
+(:func:`calibrate_with_holdout`) and split-half cross-validation (:func:`split_half`).
+Scoring against the true camera is in :mod:`boresim.evaluate.camera`.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
+from dataclasses import dataclass
+from typing import Any
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
@@ -14,7 +16,7 @@ from numpy.typing import ArrayLike, NDArray
 from boresim.calib.camera.homography import homography_dlt
 from boresim.calib.camera.model import bundle_adjust, intrinsics_vector, pose_matrix, pose_vector
 from boresim.calib.camera.observations import Observations
-from boresim.calib.camera.result import Calibration, CalibrationFailure
+from boresim.calib.camera.result import Calibration, CalibrationFailure, CalibrationResult
 from boresim.camera import CameraModel, undistort_normalized
 from boresim.transforms import make_T
 
@@ -90,3 +92,58 @@ def calibrate_with_holdout(
     k = holdout_index % n
     rest = [i for i in range(n) if i != k]
     return calibrate(obs.subset(rest)), obs.subset([k])
+
+
+@dataclass(frozen=True)
+class SplitHalf:
+    """Split-half cross-validation of a calibration on observations only.
+
+    The views are split into two halves (even and odd indices); each half calibrates, and
+    the other half's views are posed with those intrinsics held fixed (:func:`solve_pose`).
+    ``rms_px`` is the reprojection RMS of the held-out half, (even → odd, odd → even): what
+    the intrinsics predict on views they have not seen, the figure a real camera can be
+    judged by when no truth exists.
+    """
+
+    method: str
+    rms_px: tuple[float, float]
+    fit_rms_px: tuple[float, float]
+    n_views: tuple[int, int]
+
+    @property
+    def mean_rms_px(self) -> float:
+        """The mean of the two held-out RMS."""
+        return 0.5 * (self.rms_px[0] + self.rms_px[1])
+
+    def to_dict(self) -> dict[str, Any]:
+        return {
+            "method": self.method,
+            "heldout_rms_px": [float(r) for r in self.rms_px],
+            "fit_rms_px": [float(r) for r in self.fit_rms_px],
+            "n_views": list(self.n_views),
+        }
+
+
+def split_half(
+    obs: Observations, calibrate: Callable[[Observations], Calibration]
+) -> SplitHalf | CalibrationFailure:
+    """Split-half cross-validation (see :class:`SplitHalf`); a failure when a half has too
+    few views or does not calibrate."""
+    n = obs.n_views
+    if n < 6:
+        return CalibrationFailure("split-half", f"need at least 6 views, not {n}", obs)
+    halves = (list(range(0, n, 2)), list(range(1, n, 2)))
+    held: list[float] = []
+    fit: list[float] = []
+    method = ""
+    for a, b in ((0, 1), (1, 0)):
+        res = calibrate(obs.subset(halves[a]))
+        if not isinstance(res, CalibrationResult):
+            return CalibrationFailure("split-half", f"a half did not calibrate: {res.reason}", obs)
+        method = res.method
+        r = [
+            solve_pose(res.camera, obs.object_points[k], obs.image_points[k])[1] for k in halves[b]
+        ]
+        held.append(float(np.sqrt(np.mean(np.sum(np.concatenate(r) ** 2, axis=1)))))
+        fit.append(float(res.rms_px))
+    return SplitHalf(method, (held[0], held[1]), (fit[0], fit[1]), (len(halves[0]), len(halves[1])))

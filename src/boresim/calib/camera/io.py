@@ -1,4 +1,4 @@
-"""Observations from a dataset folder (docs/dataset.md) or from a folder of real images.
+"""Observations from a dataset folder (docs/chain.md) or from a folder of real images.
 
 A dataset gives the board design of every checkerboard frame (``pattern``: inner corners
 and the nominal square size) and the image size (rig.json); a folder of PNG/JPG images from
@@ -17,8 +17,10 @@ import numpy as np
 from numpy.typing import NDArray
 
 from boresim.calib.camera import tolerances as tol
-from boresim.calib.camera.detect import GuardedDetector, detect_corners
+from boresim.calib.camera.circles import detect_target
+from boresim.calib.camera.detect import CornerDetection, GuardedDetector, detect_corners
 from boresim.calib.camera.observations import Observations, board_points
+from boresim.calib.camera.targets import TargetSpec
 
 Array = NDArray[np.float64]
 log = logging.getLogger(__name__)
@@ -79,8 +81,9 @@ def load_observations(
     board: tuple[int, int] | None = None,
     square_mm: float | None = None,
     timeout_s: float | None = tol.DETECT_TIMEOUT_S,
+    target: TargetSpec | None = None,
 ) -> LoadedObservations:
-    """Observations of the checkerboard frames in ``path``, detected in the images.
+    """Observations of the target frames in ``path``, detected in the images.
 
     Parameters
     ----------
@@ -88,6 +91,9 @@ def load_observations(
     board : (nx, ny) inner corners; overrides the dataset's ``pattern`` (required for a
         folder of images). square_mm : square side, mm (required with ``board`` for images).
     timeout_s : per-image guard of the detector (None runs it in-process, unguarded).
+    target : the target of a folder of images (instead of ``board`` and ``square_mm``:
+        a checkerboard or a circle grid); for a dataset only a checkerboard, which then
+        overrides the dataset's pattern.
 
     Raises
     ------
@@ -97,9 +103,25 @@ def load_observations(
     root = Path(path)
     if not root.exists():
         raise InputError(f"{root}: no such file or folder")
+    if target is not None and (board is not None or square_mm is not None):
+        raise InputError("give the target or the board and square size, not both")
     if (root / "dataset.json").exists():
+        if target is not None:
+            if target.kind != "chessboard":
+                raise InputError(
+                    f"{root}: a dataset's frames are checkerboards; the target {target} is "
+                    "for a folder of images"
+                )
+            board, square_mm = target.grid, target.spacing_mm
         return _from_dataset(root, board, square_mm, timeout_s)
-    return _from_images(root, board, square_mm, timeout_s)
+    if target is None:
+        if not board or not square_mm:
+            raise InputError(
+                f"{root}: not a dataset; give the target (--target SPEC, e.g. "
+                "chessboard:9x6:25mm) or the board (--board NXxNY --square-mm S)"
+            )
+        target = TargetSpec.chessboard(board, square_mm)
+    return _from_images(root, target, timeout_s)
 
 
 def _from_dataset(
@@ -185,11 +207,7 @@ def _check_image_files(files: list[Path]) -> None:
         )
 
 
-def _from_images(
-    root: Path, board: tuple[int, int] | None, square_mm: float | None, timeout_s: float | None
-) -> LoadedObservations:
-    if not board or not square_mm:
-        raise InputError(f"{root}: not a dataset; give the board (--board NXxNY --square-mm S)")
+def _from_images(root: Path, target: TargetSpec, timeout_s: float | None) -> LoadedObservations:
     files = (
         sorted(p for p in root.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES)
         if root.is_dir()
@@ -198,7 +216,7 @@ def _from_images(
     if not files:
         raise InputError(f"{root}: no images ({', '.join(IMAGE_SUFFIXES)})")
     _check_image_files(files)
-    X = board_points(board, float(square_mm))
+    X = target.object_points()
     objs: list[Array] = []
     imgs: list[Array] = []
     ids: list[str] = []
@@ -213,9 +231,9 @@ def _from_images(
                 size = s
             elif s != size:
                 raise InputError(f"{p}: image size {s} differs from {size}")
-            det = _detect(img, board, guard)
+            det = guard(img, target, detect_target) if guard else detect_target(img, target)
             rep = FrameReport(p.stem, p.name, bool(det), time_s=det.time_s)
-            if det:
+            if isinstance(det, CornerDetection):
                 objs.append(X)
                 imgs.append(det.corners_px)
                 ids.append(p.stem)
@@ -227,5 +245,6 @@ def _from_images(
         if guard is not None:
             guard.close()
     assert size is not None
-    obs = Observations(size, objs, imgs, ids, {"images": str(root), "corners": "detect"})
+    info = {"images": str(root), "corners": "detect", "target": str(target)}
+    obs = Observations(size, objs, imgs, ids, info)
     return LoadedObservations(obs, reports, images=str(root))
