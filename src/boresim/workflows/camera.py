@@ -18,6 +18,7 @@ from typing import Any
 
 from boresim.calib.camera import METHODS, CalibrationFlags, calibrate_camera, calibrate_with_holdout
 from boresim.calib.camera import tolerances as tol
+from boresim.calib.camera.circle_centres import calibrate_correcting_centres
 from boresim.calib.camera.holdout import SplitHalf, solve_pose, split_half
 from boresim.calib.camera.io import LoadedObservations, load_observations
 from boresim.calib.camera.model import rms
@@ -120,12 +121,21 @@ class CameraCalibrationReport:
 def _calibrator(
     method: str, options: CameraCalibrationOptions
 ) -> Callable[[Observations], Calibration]:
-    """One method with its flags (and Tsai's principal point), as a function of the views."""
+    """One method with its flags (and Tsai's principal point), as a function of the views;
+    for a circle grid of known diameter, with the circles' perspective bias corrected."""
     opts: dict[str, Any] = {"principal_point": options.principal_point} if method == "tsai" else {}
 
     def cal(obs: Observations) -> Calibration:
         return calibrate_camera(obs, method, options.flags, **opts)
 
+    target = options.target
+    if target is not None and target.diameter_mm is not None:
+        radius = 0.5 * target.diameter_mm
+
+        def corrected(obs: Observations) -> Calibration:
+            return calibrate_correcting_centres(obs, cal, radius)
+
+        return corrected
     return cal
 
 

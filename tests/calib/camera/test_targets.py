@@ -10,7 +10,12 @@ from boresim.calib.camera.targets import TargetSpec, TargetSpecError
 
 
 def test_specs_parse_and_print_back() -> None:
-    for text in ("chessboard:9x6:25mm", "circles:7x7:15mm", "asym-circles:4x11:20mm"):
+    for text in (
+        "chessboard:9x6:25mm",
+        "circles:7x7:15mm",
+        "asym-circles:4x11:20mm",
+        "asym-circles:4x11:20mm:10mm",
+    ):
         spec = TargetSpec.parse(text)
         assert str(spec) == text and TargetSpec.parse(str(spec)) == spec
     assert TargetSpec.parse("Chessboard:9x6:2.5").spacing_mm == 2.5  # mm optional, any case
@@ -26,6 +31,8 @@ def test_specs_parse_and_print_back() -> None:
         ("circles:2x7:15mm", "at least 3x3"),
         ("chessboard:9x6:0mm", "positive length"),
         ("asym-circles:4x11:1e999mm", "positive length"),
+        ("chessboard:9x6:25mm:5mm", "no circle diameter"),
+        ("circles:7x7:15mm:15mm", "below the spacing"),
     ],
 )
 def test_bad_specs_say_why(text: str, why: str) -> None:
@@ -44,3 +51,5 @@ def test_target_points() -> None:
     asym = TargetSpec.parse("asym-circles:4x11:20mm").object_points()
     assert asym.shape == (44, 3)
     np.testing.assert_array_equal(asym[:5, :2], [[0, 0], [40, 0], [80, 0], [120, 0], [20, 20]])
+    assert TargetSpec.parse("asym-circles:4x11:20mm:10mm").diameter_mm == 10.0
+    assert TargetSpec.parse("asym-circles:4x11:20mm").diameter_mm is None

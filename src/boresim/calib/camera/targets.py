@@ -26,7 +26,10 @@ KINDS: tuple[str, ...] = ("chessboard", "circles", "asym-circles")
 #: Kinds the spec grammar knows but boresim does not detect yet.
 NOT_YET = ("charuco",)
 
-_SPEC = re.compile(r"^(?P<kind>[a-z-]+):(?P<cols>\d+)x(?P<rows>\d+):(?P<mm>[0-9.eE+-]+)(mm)?$")
+_SPEC = re.compile(
+    r"^(?P<kind>[a-z-]+):(?P<cols>\d+)x(?P<rows>\d+):(?P<mm>[0-9.eE+-]+)(mm)?"
+    r"(:(?P<dia>[0-9.eE+-]+)(mm)?)?$"
+)
 
 
 class TargetSpecError(ValueError):
@@ -41,10 +44,13 @@ class TargetSpec:
     cols: int
     rows: int
     spacing_mm: float
+    diameter_mm: float | None = None
 
     @classmethod
     def parse(cls, text: str) -> TargetSpec:
-        """``KIND:COLSxROWS:SPACINGmm``, e.g. ``asym-circles:4x11:20mm``."""
+        """``KIND:COLSxROWS:SPACINGmm[:DIAMETERmm]``, e.g. ``asym-circles:4x11:20mm`` or,
+        with the circles' diameter (then their perspective bias is corrected),
+        ``asym-circles:4x11:20mm:10mm``."""
         t = text.strip().lower()
         kind = t.split(":", 1)[0]
         if kind in NOT_YET:
@@ -66,7 +72,23 @@ class TargetSpec:
             raise TargetSpecError(f"target {text!r}: the grid needs at least {least}x{least}")
         if not (np.isfinite(mm) and mm > 0):
             raise TargetSpecError(f"target {text!r}: the spacing must be a positive length")
-        return cls(kind, cols, rows, mm)  # type: ignore[arg-type]
+        dia = None
+        if m["dia"] is not None:
+            if kind == "chessboard":
+                raise TargetSpecError(f"target {text!r}: a chessboard has no circle diameter")
+            try:
+                dia = float(m["dia"])
+            except ValueError:
+                raise TargetSpecError(
+                    f"target {text!r}: diameter {m['dia']!r} is not a number"
+                ) from None
+            # neighbouring circles of a row are spacing (symmetric) or 2·spacing apart, but a
+            # row's circles are spacing from the next row's: the diameter stays below it
+            if not (np.isfinite(dia) and 0 < dia < mm):
+                raise TargetSpecError(
+                    f"target {text!r}: the diameter must be positive and below the spacing"
+                )
+        return cls(kind, cols, rows, mm, dia)  # type: ignore[arg-type]
 
     @classmethod
     def chessboard(cls, inner_corners: tuple[int, int], square_mm: float) -> TargetSpec:
@@ -93,4 +115,5 @@ class TargetSpec:
         return np.stack([x, i * s, np.zeros_like(x)], axis=1)
 
     def __str__(self) -> str:
-        return f"{self.kind}:{self.cols}x{self.rows}:{self.spacing_mm:g}mm"
+        dia = f":{self.diameter_mm:g}mm" if self.diameter_mm is not None else ""
+        return f"{self.kind}:{self.cols}x{self.rows}:{self.spacing_mm:g}mm{dia}"
