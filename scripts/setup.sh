@@ -19,6 +19,17 @@ if ! ls /usr/lib/*/libLLVM-19.so* /usr/lib/*/libLLVM.so.19* >/dev/null 2>&1; the
   fi
 fi
 
+# mrcal, the optional calibration peer (Debian's python3-mrcal, for the system Python): the
+# tests load boresim's .cameramodel exports with it; without it they say so and skip that check
+if ! /usr/bin/python3 -c "import mrcal" >/dev/null 2>&1 && command -v apt-get >/dev/null 2>&1; then
+  SUDO=""
+  [ "$(id -u)" = 0 ] || SUDO="sudo"
+  echo "setup: installing python3-mrcal (the mrcal peer)" >&2
+  $SUDO apt-get update -qq >/dev/null 2>&1 || true
+  DEBIAN_FRONTEND=noninteractive $SUDO apt-get install -y -qq python3-mrcal >/dev/null \
+    || echo "setup: python3-mrcal not installed; the mrcal check is skipped" >&2
+fi
+
 stamp="$VENV/.boresim-installed"
 want=$(cat pyproject.toml scripts/setup.sh | sha256sum | cut -c1-16)
 if [ -f "$stamp" ] && [ "$(cat "$stamp")" = "$want" ] && [ -x "$VENV/bin/boresim" ]; then

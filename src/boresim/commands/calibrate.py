@@ -80,6 +80,13 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     cam.add_argument("--board", type=_board, help="inner corners NXxNY (e.g. 10x7)")
     cam.add_argument("--square-mm", type=float, help="square side in mm")
+    cam.add_argument(
+        "--export",
+        action="append",
+        choices=("mrcal", "colmap"),
+        help="also write the camera as RESULT.cameramodel (mrcal) or RESULT.cameras.txt "
+        "(COLMAP); repeatable",
+    )
     cam.add_argument("--estimate-k3", action="store_true", help="estimate k3 (default fixed 0)")
     cam.add_argument("--fix-tangential", action="store_true", help="fix p1 = p2 = 0")
     cam.add_argument("--estimate-skew", action="store_true", help="estimate skew (Zhang only)")
@@ -137,7 +144,7 @@ def run(args: argparse.Namespace) -> int:
         failed_file = write_result(out, report.payload(), ok=False)
         raise StageFailure(f"{'; '.join(report.failures)} (report in {failed_file})")
     write_result(out, report.payload(), ok=True)
-    written = [str(out), *_write_yaml(report, out, args.yaml)]
+    written = [str(out), *_write_yaml(report, out, args.yaml), *_export(report, out, args)]
     # Scoring against the truth, when the dataset has one, goes to a file of its own: the
     # result above is byte for byte the same with or without truth/.
     if scored := score_if_truth(out, args.dataset, show=False):  # printed in the table
@@ -204,6 +211,35 @@ def _write_yaml(report: CameraCalibrationReport, out: Path, yaml: str | None) ->
                 else (out.with_suffix(".yaml") if single else out.with_suffix(f".{m}.yaml"))
             )
             written.append(str(write_opencv_yaml(y, r)))
+    return written
+
+
+def _export(report: CameraCalibrationReport, out: Path, args: argparse.Namespace) -> list[str]:
+    """The primary camera in the ``--export`` formats: RESULT.cameramodel (mrcal),
+    RESULT.cameras.txt (COLMAP). Returns the paths written."""
+    from boresim.calib.camera.exports import (
+        ExportError,
+        write_colmap_cameras,
+        write_mrcal_cameramodel,
+    )
+    from boresim.errors import UsageError
+
+    primary = report.primary
+    if primary is None:
+        return []
+    written = []
+    for fmt in dict.fromkeys(args.export or []):
+        try:
+            if fmt == "mrcal":
+                note = f"boresim calibrate camera ({primary.method}), RMS {primary.rms_px:.4f} px"
+                path = write_mrcal_cameramodel(
+                    out.with_suffix(".cameramodel"), primary.camera, note
+                )
+            else:
+                path = write_colmap_cameras(out.with_suffix(".cameras.txt"), primary.camera)
+        except ExportError as err:  # the result is written; only this export is refused
+            raise UsageError(f"{out} written, not exported for {fmt}: {err}") from None
+        written.append(str(path))
     return written
 
 

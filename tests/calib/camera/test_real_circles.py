@@ -11,6 +11,7 @@ import cv2
 import numpy as np
 import pytest
 
+from boresim.calib.camera.exports import read_colmap_cameras, read_mrcal_cameramodel
 from boresim.calib.camera.targets import TargetSpec
 from boresim.cli import main
 
@@ -40,9 +41,17 @@ def test_circle_grid_calibration_agrees_with_opencv(
     folder = realdata / SET
     out = tmp_path / "camera.json"
     argv = ["calibrate", "camera", str(folder), "--target", TARGET, "-o", str(out)]
-    rc = main([*argv, "--estimate-k3"] if k3 == "free" else argv)
-    assert rc == 0
+    extra = ["--estimate-k3", "--export", "mrcal", "--export", "colmap"] if k3 == "free" else []
+    assert main([*argv, *extra]) == 0
     res = json.loads(out.read_text())
+    if k3 == "free":  # the exports hold the result's camera
+        K = np.asarray(res["camera"]["K"])
+        for cam in (
+            read_mrcal_cameramodel(out.with_suffix(".cameramodel")),
+            read_colmap_cameras(out.with_suffix(".cameras.txt"))[1],
+        ):
+            np.testing.assert_allclose(cam.K, K, atol=1e-9)
+            np.testing.assert_allclose(cam.dist, res["camera"]["dist"], atol=1e-12)
     assert [f["ok"] for f in res["frames"]] == [True] * 12
     cam = res["camera"]
     rms_cv, K, n = _opencv(folder, 0 if k3 == "free" else cv2.CALIB_FIX_K3)
