@@ -105,7 +105,7 @@ def test_no_private_name_crosses_a_module() -> None:
     found = []
     for name, path in MODULES.items():
         for target, imported, line in _imports(name, path):
-            if imported.startswith("_") and target != name:
+            if imported.startswith("_") and not imported.startswith("__") and target != name:
                 found.append(f"{path.relative_to(REPO)}:{line} imports {target}.{imported}")
         aliases = {}
         tree = ast.parse(path.read_text())

@@ -22,6 +22,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "scene": ("scene", "validate a scene, print it resolved (TOML or JSON)"),
     "build": ("build", "build the CAD parts: STEP, PLY meshes and features.json"),
     "render": ("render", "render a dataset (images + truth) from a scene"),
+    "import": ("importer", "import a real camera's images as a dataset (no truth)"),
     "check": ("check", "check that every frame's truth agrees with its image"),
     "calibrate": ("calibrate", "calibrate camera, laser or projector from a dataset"),
     "measure": ("measure", "measure grooves and wear from stripe images"),

@@ -60,7 +60,7 @@ def _inside(root: Path, rel: object) -> Path | None:
     return path if path.is_relative_to(root.resolve()) else None
 
 
-def _read_image(path: Path) -> NDArray[Any] | None:
+def read_image(path: Path) -> NDArray[Any] | None:
     import cv2
 
     img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
@@ -139,7 +139,7 @@ def load_frame(
     if img_path is None:
         fc.problems.append(f"image path {frame.get('file')!r} is not a file inside the dataset")
         return None
-    img = _read_image(img_path) if img_path.exists() else None
+    img = read_image(img_path) if img_path.exists() else None
     if img is None:
         fc.problems.append(f"{frame.get('file')}: missing or does not decode")
         return None

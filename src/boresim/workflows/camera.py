@@ -79,8 +79,9 @@ class CameraCalibrationReport:
         :class:`~boresim.calib.camera.result.CalibrationFailure`.
     holdout_checks : per successful method, its :class:`HoldoutCheck` (hold-out runs only).
     holdout : the held-out view (None when no check was made).
-    split_half : per successful method, its split-half cross-validation (folders of real
-        images, which have no truth to be scored against; six views or more).
+    split_half : per successful method, its split-half cross-validation (real images: a
+        folder or an imported dataset, which have no truth to be scored against; six views
+        or more).
     """
 
     dataset: Path
@@ -176,7 +177,7 @@ def calibrate_camera_dataset(options: CameraCalibrationOptions) -> CameraCalibra
             res.info["holdout_view"] = check.view
             report.holdout_checks[m] = check
             report.holdout = held
-        if isinstance(res, CalibrationResult) and loaded.images is not None:
+        if isinstance(res, CalibrationResult) and loaded.real:
             cv = split_half(obs, cal)
             if isinstance(cv, SplitHalf):
                 res.info["split_half"] = cv.to_dict()

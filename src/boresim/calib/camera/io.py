@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 from boresim.calib.camera import tolerances as tol
 from boresim.calib.camera.circles import detect_target
 from boresim.calib.camera.detect import CornerDetection, GuardedDetector, detect_corners
-from boresim.calib.camera.observations import Observations, board_points
+from boresim.calib.camera.observations import Observations
 from boresim.calib.camera.targets import TargetSpec
 
 Array = NDArray[np.float64]
@@ -58,9 +58,16 @@ class LoadedObservations:
     frames: list[FrameReport]
     dataset: str | None = None
     images: str | None = None
+    imported: bool = False
+
+    @property
+    def real(self) -> bool:
+        """Images of a real camera: a folder of images or a dataset ``boresim import`` made."""
+        return self.images is not None or self.imported
 
 
-def _read_image(path: Path) -> NDArray[Any]:
+def read_image(path: Path) -> NDArray[Any]:
+    """One image file as a grey array of its own dtype (colour is converted to grey)."""
     import cv2
 
     img = cv2.imread(str(path), cv2.IMREAD_UNCHANGED)
@@ -124,6 +131,33 @@ def load_observations(
     return _from_images(root, target, timeout_s)
 
 
+def _frame_target(
+    root: Path,
+    frame: dict[str, Any],
+    pattern: dict[str, Any],
+    board: tuple[int, int] | None,
+    square_mm: float | None,
+) -> TargetSpec:
+    """The target of one dataset frame: ``board``/``square_mm`` when given (a checkerboard),
+    else the frame's ``pattern`` (``target`` spec, or inner corners and square size)."""
+    from boresim.calib.camera.targets import TargetSpecError
+
+    if board and square_mm:
+        return TargetSpec.chessboard(board, square_mm)
+    if "target" in pattern:
+        try:
+            return TargetSpec.parse(str(pattern["target"]))
+        except TargetSpecError as err:
+            raise InputError(f"{root}: frame {frame['id']!r}: {err}") from None
+    inner = tuple(board) if board else tuple(pattern.get("inner_corners", ()))
+    sq = square_mm if square_mm else pattern.get("square_mm")
+    if len(inner) != 2 or not sq:
+        raise InputError(
+            f"{root}: frame {frame['id']!r} has no pattern; give --board and --square-mm"
+        )
+    return TargetSpec.chessboard((int(inner[0]), int(inner[1])), float(sq))
+
+
 def _from_dataset(
     root: Path,
     board: tuple[int, int] | None,
@@ -136,9 +170,9 @@ def _from_dataset(
         ds = open_dataset(root, validate=True)
     except DatasetError as err:
         raise InputError(str(err)) from None
-    frames = [f for f in ds.frames if f.get("kind") == "checkerboard"]
+    frames = [f for f in ds.frames if f.get("kind") in ("checkerboard", "circle_grid")]
     if not frames:
-        raise InputError(f"{root}: the dataset has no checkerboard frames")
+        raise InputError(f"{root}: the dataset has no checkerboard or circle-grid frames")
     size = ds.rig_camera.get("image_size")
     objs: list[Array] = []
     imgs: list[Array] = []
@@ -148,22 +182,16 @@ def _from_dataset(
     try:
         for fr in frames:
             pat = fr.get("pattern") or {}
-            inner = tuple(board) if board else tuple(pat.get("inner_corners", ()))
-            sq = square_mm if square_mm else pat.get("square_mm")
-            if len(inner) != 2 or not sq:
-                raise InputError(
-                    f"{root}: frame {fr['id']!r} has no pattern; give --board and --square-mm"
-                )
-            nx, ny = int(inner[0]), int(inner[1])
-            X = board_points((nx, ny), float(sq))
+            target = _frame_target(root, fr, pat, board, square_mm)
+            X = target.object_points()
             rep = FrameReport(str(fr["id"]), str(fr.get("file", "")), False)
             try:
                 image = ds.image(fr)
             except DatasetError as err:
                 raise InputError(str(err)) from None
-            det = _detect(image, (nx, ny), guard)
+            det = guard(image, target, detect_target) if guard else detect_target(image, target)
             rep.time_s = det.time_s
-            if not det:
+            if not isinstance(det, CornerDetection):
                 rep.reason = det.reason
                 reports.append(rep)
                 log.info("frame %s: %s", fr["id"], det.reason)
@@ -181,10 +209,11 @@ def _from_dataset(
     obs = Observations(
         (int(size[0]), int(size[1])), objs, imgs, ids, {"dataset": root.name, "corners": "detect"}
     )
-    return LoadedObservations(obs, reports, dataset=root.name)
+    imported = (ds.header.get("generator") or {}).get("name") == "boresim import"
+    return LoadedObservations(obs, reports, dataset=root.name, imported=imported)
 
 
-def _check_image_files(files: list[Path]) -> None:
+def check_image_files(files: list[Path]) -> None:
     """Every image decodes and all have one size, else an InputError listing every problem
     (``file: problem``) before any detection runs."""
     import cv2
@@ -215,7 +244,7 @@ def _from_images(root: Path, target: TargetSpec, timeout_s: float | None) -> Loa
     )
     if not files:
         raise InputError(f"{root}: no images ({', '.join(IMAGE_SUFFIXES)})")
-    _check_image_files(files)
+    check_image_files(files)
     X = target.object_points()
     objs: list[Array] = []
     imgs: list[Array] = []
@@ -225,7 +254,7 @@ def _from_images(root: Path, target: TargetSpec, timeout_s: float | None) -> Loa
     guard = GuardedDetector(timeout_s) if timeout_s else None
     try:
         for p in files:
-            img = _read_image(p)
+            img = read_image(p)
             s = (int(img.shape[1]), int(img.shape[0]))
             if size is None:
                 size = s
