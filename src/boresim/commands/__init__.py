@@ -20,6 +20,17 @@ def add_scene_arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
+def target_spec(text: str) -> Any:
+    """argparse type of ``--target``: a :class:`~boresim.calib.camera.targets.TargetSpec`
+    (a bad spec is argparse's usage error, naming the part that is wrong)."""
+    from boresim.calib.camera.targets import TargetSpec, TargetSpecError
+
+    try:
+        return TargetSpec.parse(text)
+    except TargetSpecError as err:
+        raise argparse.ArgumentTypeError(str(err)) from None
+
+
 def console() -> Any:
     """A rich console on stdout; off a terminal (pipes, CI logs) it is 160 columns wide so
     tables of figures are not truncated to 80."""

@@ -14,6 +14,8 @@ import importlib
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
+from boresim.commands import target_spec
+
 if TYPE_CHECKING:
     from boresim.calib.camera.result import CalibrationResult
     from boresim.camera import CameraModel
@@ -26,15 +28,6 @@ if TYPE_CHECKING:
     )
 
 _INTR_ROWS = ("fx", "fy", "cx", "cy", "skew", "k1", "k2", "p1", "p2", "k3")
-
-
-def _target(text: str) -> Any:
-    from boresim.calib.camera.targets import TargetSpec, TargetSpecError
-
-    try:
-        return TargetSpec.parse(text)
-    except TargetSpecError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
 
 
 def _board(text: str) -> tuple[int, int]:
@@ -73,7 +66,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     cam.add_argument(
         "--target",
         dest="target_spec",
-        type=_target,
+        type=target_spec,
         metavar="SPEC",
         help="target of a folder of images: chessboard:9x6:25mm (inner corners), "
         "circles:7x7:15mm or asym-circles:4x11:20mm (docs/calibration.md)",

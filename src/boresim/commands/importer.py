@@ -6,16 +6,8 @@ from __future__ import annotations
 
 import argparse
 from pathlib import Path
-from typing import Any
 
-
-def _target(text: str) -> Any:
-    from boresim.calib.camera.targets import TargetSpec, TargetSpecError
-
-    try:
-        return TargetSpec.parse(text)
-    except TargetSpecError as err:
-        raise argparse.ArgumentTypeError(str(err)) from None
+from boresim.commands import target_spec
 
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
@@ -23,7 +15,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--target",
         required=True,
-        type=_target,
+        type=target_spec,
         metavar="SPEC",
         help="chessboard:9x6:25mm (inner corners), circles:7x7:15mm or asym-circles:4x11:20mm",
     )

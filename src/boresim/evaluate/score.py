@@ -9,7 +9,6 @@ on its own). The kind of result is its ``kind`` field.
 from __future__ import annotations
 
 import json
-import zipfile
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -97,7 +96,7 @@ def score_payload(payload: dict[str, Any], *datasets: str | Path) -> Scored:
         raise ScoreError(f"{names}: no truth to score against (truth/ missing)")
     try:
         return SCORERS[str(kind)](payload, truths)
-    except (DatasetError, OSError, EOFError, zipfile.BadZipFile, KeyError, ValueError) as err:
+    except (DatasetError, OSError, KeyError, ValueError) as err:
         # a damaged truth file (truncated npz, a missing key) or a result file that is not
         # what its kind says: a clear refusal, not a traceback
         raise ScoreError(

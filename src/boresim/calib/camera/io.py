@@ -18,7 +18,7 @@ from numpy.typing import NDArray
 
 from boresim.calib.camera import tolerances as tol
 from boresim.calib.camera.circles import detect_target
-from boresim.calib.camera.detect import CornerDetection, GuardedDetector, detect_corners
+from boresim.calib.camera.detect import CornerDetection, Detection, GuardedDetector
 from boresim.calib.camera.observations import Observations
 from boresim.calib.camera.targets import TargetSpec
 
@@ -78,8 +78,11 @@ def read_image(path: Path) -> NDArray[Any]:
     return np.asarray(img)
 
 
-def _detect(image: NDArray[Any], inner: tuple[int, int], guard: GuardedDetector | None) -> Any:
-    return guard(image, inner) if guard is not None else detect_corners(image, inner)
+def _detect(image: NDArray[Any], target: TargetSpec, guard: GuardedDetector | None) -> Detection:
+    """The target in one image, in the guard's worker when there is one."""
+    return (
+        guard(image, target, detect_target) if guard is not None else detect_target(image, target)
+    )
 
 
 def load_observations(
@@ -189,7 +192,7 @@ def _from_dataset(
                 image = ds.image(fr)
             except DatasetError as err:
                 raise InputError(str(err)) from None
-            det = guard(image, target, detect_target) if guard else detect_target(image, target)
+            det = _detect(image, target, guard)
             rep.time_s = det.time_s
             if not isinstance(det, CornerDetection):
                 rep.reason = det.reason
@@ -260,7 +263,7 @@ def _from_images(root: Path, target: TargetSpec, timeout_s: float | None) -> Loa
                 size = s
             elif s != size:
                 raise InputError(f"{p}: image size {s} differs from {size}")
-            det = guard(img, target, detect_target) if guard else detect_target(img, target)
+            det = _detect(img, target, guard)
             rep = FrameReport(p.stem, p.name, bool(det), time_s=det.time_s)
             if isinstance(det, CornerDetection):
                 objs.append(X)
